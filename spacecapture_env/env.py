@@ -1,0 +1,379 @@
+"""The SpaceCapture Gymnasium environment: a junction of world, robot, sensors and task."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .config import check_range, from_mapping, reject_unknown_keys
+from .kinematics import VirtualManipulator
+from .params import ActuatorLimits, RobotParams, SensorNoise
+from .robot import SpaceRobot, validate_action
+from .scenario import PAPER_SCENARIO, Scenario, parse_scenario, sample_case, sample_random
+from .sensors import OBSERVATION_SIZE, Sensors
+from .target import TargetMotion
+from .task import CaptureTask, RewardWeights
+from .world import RobotWorld
+
+SCENARIO_MODES = ("paper", "A", "B", "C", "D", "random")
+RESET_OPTION_KEYS = ("scenario",)
+PATH_PREVIEW_STEP_S = 0.5  # sampling of the nominal target path (case test and drawing)
+
+
+class SpaceCaptureEnv(gym.Env):
+    """
+    ## Description
+
+    A planar free-floating space robot — a 400 kg satellite base whose attitude
+    is driven by a reaction wheel, carrying a 2-link arm (Table 1 of Xu et al.,
+    2009) — must bring its end effector onto a moving target and match its
+    velocity.  Nothing external acts on the robot: the system centre of mass
+    stays at the origin and total angular momentum stays zero, so every arm
+    motion turns the base unless the wheel absorbs it.  The target's path may
+    miss the arm's guaranteed workspace (GWS) and even the workspace of the
+    current base attitude (CWS); it can be captured only by turning the base
+    to a good attitude while the arm moves (capture cases A–D, see
+    ``spacecapture_env.kinematics.CASE_DESCRIPTIONS``).
+
+    Physics runs on pymunk with fixed sub-steps (default 2.5 ms) under actions
+    held over each decision period (default 20 Hz).  Validated against an
+    independent reduced-coordinate model (``spacecapture_env.dynamics``).
+
+    ## Action Space
+
+    ``Box(-1, 1, (3,), float32)``; finite values outside [−1, 1] are clipped,
+    NaN/inf or a wrong shape raises ``ValueError``.
+
+    | idx | ``control_mode="torque"`` (default)          | ``control_mode="rate"``               |
+    |-----|----------------------------------------------|---------------------------------------|
+    | 0   | wheel torque on the base, × 0.2 N·m          | base rate command, × 0.05 rad/s       |
+    | 1   | joint 1 torque, × 10 N·m                     | joint 1 rate command, × 0.1 rad/s     |
+    | 2   | joint 2 torque, × 10 N·m                     | joint 2 rate command, × 0.1 rad/s     |
+
+    The scales are ``ActuatorLimits`` (``limits=`` keyword).  Motors are speed
+    limited too: joints at 0.1 rad/s, the wheel at its 12 N·m·s capacity.
+
+    ## Observation Space
+
+    ``Box(12,) float32``, the robot's own sensors with the paper's noise
+    (σ 0.1°, 0.1°/s, 5 mm; ``sensor_noise=``):
+
+    | idx | observation                                   | unit  | min  | max  |
+    |-----|-----------------------------------------------|-------|------|------|
+    | 0   | cos θ0 (base attitude)                        | –     | −1   | 1    |
+    | 1   | sin θ0                                        | –     | −1   | 1    |
+    | 2   | ω0, base rate                                 | rad/s | −inf | inf  |
+    | 3   | cos θ1 (joint 1)                              | –     | −1   | 1    |
+    | 4   | sin θ1                                        | –     | −1   | 1    |
+    | 5   | cos θ2 (joint 2)                              | –     | −1   | 1    |
+    | 6   | sin θ2                                        | –     | −1   | 1    |
+    | 7   | θ̇1, joint 1 rate                             | rad/s | −inf | inf  |
+    | 8   | θ̇2, joint 2 rate                             | rad/s | −inf | inf  |
+    | 9   | wheel momentum / capacity                     | –     | −inf | inf  |
+    | 10  | target x in the hand-eye camera frame         | m     | −inf | inf  |
+    | 11  | target y in the hand-eye camera frame         | m     | −inf | inf  |
+
+    The camera frame is link 2's: x along the link, y to its left.  Rates are
+    bounded in practice by the motor limits (|θ̇| ≤ 0.1 rad/s), the wheel
+    fraction by 1.  The observation does not contain the target's velocity: a
+    policy must infer it from successive camera readings.  The scripted expert
+    does so with a Kalman filter; a memoryless policy should be given a short
+    history (``gymnasium.wrappers.FrameStackObservation`` or SB3's
+    ``VecFrameStack``, e.g. 4–8 frames) or be recurrent.
+
+    ## Rewards
+
+    ``reward_mode="dense"`` (default) sums the named terms of
+    ``spacecapture_env.task`` (weights from ``reward_weights=``, defaults in
+    ``RewardWeights``): potential-based progress toward the target (1 per m),
+    capture bonus (+10), base attitude disturbance (−1 per rad travelled),
+    wheel saturation (−1 per s in the last 10 % of capacity), joint-limit
+    contact (−0.1 per s per joint), control effort (−0.01 per s at full
+    effort), collision (−10).  ``reward_mode="sparse"``: 1 on capture, else 0.
+    Every term is echoed in ``info`` as ``reward_<name>``.
+
+    ## Starting State
+
+    The robot at rest with its centre of mass at the origin, zero linear and
+    angular momentum.  ``-Paper-v0``: θ0 = 120°, Θ = [150°, −90°], target from
+    (−4, −1) m at (0.0495, 0.0495) m/s (paper eqs 57–60) — only the sensor
+    noise is random.  ``-CaseA/B/C-v0``: base attitude uniform, θ1 uniform
+    within 10° of its limits, |θ2| ∈ [30°, 150°] with a random sign, and a
+    straight path at 0.03–0.08 m/s whose case, over the episode, is the named
+    one (kept 0.1 m clear of every workspace boundary), starting ≥ 0.3 m
+    outside the RWS and passing its closest point 45–80 s after the start.
+    ``-Random-v0``: 25 % each A, B, C lines, 15 % arcs (0.1–0.5 °/s turn,
+    1e-4 m/s² random accelerations), 10 % Case D.  ``reset(options={"scenario":
+    {...}})`` poses any scenario (``spacecapture_env.scenario``).
+
+    ## Episode End
+
+    Terminated on capture (end effector within ``capture_tolerance_m`` = 10 mm
+    of the target, the paper's ε_p, and relative speed ≤
+    ``capture_speed_max_m_s`` = 0.02 m/s: a gripper closing in ~0.5 s then
+    drifts no more than ε_p) — success — or on collision (base or arm other
+    than the gripper touching the target) — failure.  Both are tested at
+    each decision instant.  Truncated at ``time_limit_s`` (Paper: 120 s,
+    cases: 150 s); ``TimeLimit`` from the registration agrees.  Case D
+    episodes run to the time limit with ``info["case"] == "D"``.
+
+    ## Arguments
+
+    ``gym.make("SpaceCapture-v0", scenario="paper" | "A" | "B" | "C" | "D" |
+    "random" | dict, control_mode="torque" | "rate", decision_rate_hz=20.0,
+    physics_substep_s=0.0025, time_limit_s=120.0, capture_tolerance_m=0.01,
+    capture_speed_max_m_s=0.02, target_radius_m=0.05, reward_mode="dense",
+    reward_weights=None, robot=None, limits=None, sensor_noise=None,
+    render_mode=None, render_size=(600, 600))``.  ``robot``, ``limits``,
+    ``sensor_noise`` and ``reward_weights`` are dicts of ``RobotParams``,
+    ``ActuatorLimits``, ``SensorNoise`` and ``RewardWeights`` fields; unknown
+    keys and out-of-range values raise ``ValueError``.  When changing
+    ``time_limit_s`` through ``gym.make`` pass
+    ``max_episode_steps = time_limit_s × decision_rate_hz`` as well.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 20}  # noqa: RUF012
+
+    def __init__(
+        self,
+        scenario: str | Mapping[str, Any] = "paper",
+        control_mode: str = "torque",
+        decision_rate_hz: float = 20.0,
+        physics_substep_s: float = 0.0025,
+        time_limit_s: float = 120.0,
+        capture_tolerance_m: float = 0.01,
+        capture_speed_max_m_s: float = 0.02,
+        target_radius_m: float = 0.05,
+        reward_mode: str = "dense",
+        reward_weights: Mapping[str, float] | RewardWeights | None = None,
+        robot: Mapping[str, Any] | RobotParams | None = None,
+        limits: Mapping[str, Any] | ActuatorLimits | None = None,
+        sensor_noise: Mapping[str, float] | SensorNoise | None = None,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (600, 600),
+    ) -> None:
+        check_range("SpaceCaptureEnv", "decision_rate_hz", decision_rate_hz, 1.0, 100.0, "Hz")
+        check_range("SpaceCaptureEnv", "physics_substep_s", physics_substep_s, 1e-4, 0.01, "s")
+        check_range("SpaceCaptureEnv", "time_limit_s", time_limit_s, 1.0, 3600.0, "s")
+        check_range("SpaceCaptureEnv", "capture_tolerance_m", capture_tolerance_m, 1e-4, 0.5, "m")
+        check_range("SpaceCaptureEnv", "capture_speed_max_m_s", capture_speed_max_m_s, 1e-4, 1.0, "m/s")
+        check_range("SpaceCaptureEnv", "target_radius_m", target_radius_m, 0.005, 0.5, "m")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.metadata = {"render_modes": ["human", "rgb_array"], "render_fps": decision_rate_hz}
+        self.render_mode = render_mode
+        self.render_size = tuple(render_size)
+
+        self.robot_params = from_mapping(RobotParams, robot, "robot")
+        self.limits = from_mapping(ActuatorLimits, limits, "limits")
+        self.noise = from_mapping(SensorNoise, sensor_noise, "sensor_noise")
+        self.reward_weights = from_mapping(RewardWeights, reward_weights, "reward_weights")
+        self.decision_rate = float(decision_rate_hz)
+        self.decision_period = 1.0 / decision_rate_hz
+        self.time_limit_s = float(time_limit_s)
+        self.target_radius = float(target_radius_m)
+        self.vm = VirtualManipulator.from_params(self.robot_params)
+
+        if isinstance(scenario, str):
+            if scenario not in SCENARIO_MODES:
+                raise ValueError(f"scenario must be a dict or one of {SCENARIO_MODES}, got {scenario!r}")
+            self._scenario_mode = scenario
+            self._fixed_scenario = parse_scenario(PAPER_SCENARIO, self.limits, "paper") if scenario == "paper" else None
+        else:
+            self._scenario_mode = "fixed"
+            self._fixed_scenario = parse_scenario(scenario, self.limits)
+
+        self.world = RobotWorld(self.robot_params, self.limits, physics_substep_s, self.target_radius)
+        self.model = self.world.model
+        self.robot = SpaceRobot(self.world, self.limits, self.model, control_mode)
+        self.sensors = Sensors(self.noise, self.limits.wheel_momentum_max)
+        self.task = CaptureTask(
+            self.reward_weights,
+            reward_mode,
+            capture_tolerance_m,
+            capture_speed_max_m_s,
+            self.limits.wheel_momentum_max,
+            self.limits.joint_angle_min,
+            self.limits.joint_angle_max,
+            self.decision_period,
+        )
+        self._term_names = tuple(f.name for f in dataclasses.fields(RewardWeights))
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        high = np.full(OBSERVATION_SIZE, np.inf, dtype=np.float32)
+        high[[0, 1, 3, 4, 5, 6]] = 1.0
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+
+        self._renderer = None
+        self.scenario: Scenario | None = None
+        self.target: TargetMotion | None = None
+        self.case = "D"
+        self._target_path = np.zeros((0, 2))
+        self._t = 0.0
+        self._distance = 0.0
+        self._status = "running"
+
+    # --- gymnasium API -----------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        options = options or {}
+        reject_unknown_keys("reset options", options, RESET_OPTION_KEYS)
+        if "scenario" in options:
+            scenario = parse_scenario(options["scenario"], self.limits)
+        elif self._fixed_scenario is not None:
+            scenario = self._fixed_scenario
+        elif self._scenario_mode == "random":
+            scenario = sample_random(self.np_random, self.vm, self.limits, self.time_limit_s)
+        else:
+            scenario = sample_case(self._scenario_mode, self.np_random, self.vm, self.limits, self.time_limit_s)
+        self.scenario = scenario
+        self.target = scenario.target.copy()
+        self.world.set_state(
+            scenario.base_attitude, scenario.joint_angles, scenario.base_rate, scenario.joint_rates, 0.0
+        )
+        self.world.set_target(self.target.position, self.target.velocity)
+        self._target_path = self.target.nominal_path(self.time_limit_s, PATH_PREVIEW_STEP_S)
+        self.case = self.vm.classify_points(self._target_path, scenario.base_attitude)
+        self._t = 0.0
+        self._status = "running"
+        sensed = self.world.sense()
+        tp = self.target.position
+        self._distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
+        obs = self.sensors.observe(sensed, tp, self.np_random)
+        info = self._info(sensed, None, dict.fromkeys(self._term_names, 0.0), None)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self.target is None:
+            raise RuntimeError("call reset() before step()")
+        a = validate_action(action)
+        self.robot.set_action(a)
+        self.world.collided = False
+        # The target moves exactly on its path; the kinematic body follows its chord at constant velocity.
+        x0, y0 = self.target.position
+        self.target.step(self.decision_period, self.np_random)
+        x1, y1 = self.target.position
+        self.world.set_target((x0, y0), ((x1 - x0) * self.decision_rate, (y1 - y0) * self.decision_rate))
+        self.world.step(self.decision_period)
+        self._t += self.decision_period
+
+        sensed = self.world.sense()
+        tp, tv = self.target.position, self.target.velocity
+        distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
+        rel_speed = math.hypot(tv[0] - sensed[9], tv[1] - sensed[10])
+        outcome = self.task.evaluate(
+            self._distance,
+            distance,
+            rel_speed,
+            sensed[1],
+            (sensed[2], sensed[3]),
+            sensed[6],
+            a[0] * a[0] + a[1] * a[1] + a[2] * a[2],
+            self.world.collided,
+        )
+        self._distance = distance
+        truncated = (not outcome.terminated) and self._t >= self.time_limit_s - 1e-9
+        self._status = outcome.reason or ("time limit" if truncated else "running")
+        obs = self.sensors.observe(sensed, tp, self.np_random)
+        info = self._info(sensed, outcome.reason, outcome.terms, rel_speed)
+        if self.render_mode == "human":
+            self.render()
+        return obs, outcome.reward, outcome.terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self.target is None:
+            raise RuntimeError("call reset() before render()")
+        if self._renderer is None:
+            from .rendering import Renderer  # pygame only when rendering is asked for
+
+            self._renderer = Renderer(*self.render_size)
+        frame = self._renderer.render(self.snapshot())
+        if self.render_mode == "human":
+            self._renderer.show(frame, self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # --- helpers ------------------------------------------------------------------------
+    def _info(
+        self,
+        sensed: tuple[float, ...],
+        reason: str | None,
+        terms: Mapping[str, float],
+        relative_speed: float | None,
+    ) -> dict[str, Any]:
+        info: dict[str, Any] = {
+            "is_success": reason == "captured",
+            "termination_reason": reason,
+            "t": self._t,
+            "capture_error": self._distance,
+            "relative_speed": relative_speed,
+            "base_attitude": sensed[0],
+            "base_rate": sensed[1],
+            "joint_angles": np.array(sensed[2:4]),
+            "joint_rates": np.array(sensed[4:6]),
+            "wheel_momentum": sensed[6],
+            "ee_position": np.array(sensed[7:9]),
+            "target_position": self.target.position.copy(),
+            "target_velocity": self.target.velocity.copy(),
+            "angular_momentum": sensed[11],
+            "linear_momentum": np.array(sensed[12:14]),
+            "case": self.case,
+        }
+        for name, value in terms.items():
+            info["reward_" + name] = value
+        return info
+
+    def snapshot(self) -> Any:
+        """Everything the renderer draws, from the true state (never steps physics)."""
+        from .rendering import Snapshot
+
+        w = self.world
+        p = self.robot_params
+        th0 = w.base.angle
+        j1 = w.base.local_to_world((p.base_to_joint1, 0.0))
+        j2 = w.link1.local_to_world((p.com_to_next[0], 0.0))
+        sensed = w.sense()
+        ee = sensed[7:9]
+        h_w = sensed[6]
+        return Snapshot(
+            t=self._t,
+            case=self.case,
+            status=self._status,
+            base_position=tuple(w.base.position),
+            base_attitude=th0,
+            base_half_size=p.base_half_size,
+            link1=(tuple(j1), tuple(j2)),
+            link2=(tuple(j2), tuple(ee)),
+            link_radius=p.link_radius,
+            gripper_length=p.gripper_length,
+            wheel_angle=w.wheel.angle,
+            wheel_momentum_fraction=h_w / self.limits.wheel_momentum_max,
+            end_effector=tuple(ee),
+            target_position=tuple(self.target.position),
+            target_radius=self.target_radius,
+            target_path=self._target_path,
+            rws_radius=self.vm.rws_radius,
+            gws_radius=self.vm.gws_radius,
+            cws_center=tuple(self.vm.cws_center(th0)),
+            cws_radius=self.vm.cws_radius,
+            capture_point=None,
+        )

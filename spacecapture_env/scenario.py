@@ -1,0 +1,242 @@
+"""Capture scenarios: the paper's §4 case, validated user scenarios, and samplers per capture case.
+
+A scenario is a plain dict (so it can come from YAML, JSON or
+``reset(options={"scenario": ...})``)::
+
+    {"base_attitude_deg": 120.0,            # θ0 (deg)
+     "joint_angles_deg": [150.0, -90.0],    # [θ1, θ2] (deg), inside the joint limits
+     "target": {"kind": "line",             # "line" or "arc"
+                "start": [-4.0, -1.0],      # m, inertial frame at the system CoM
+                "velocity": [0.0495, 0.0495],  # m/s
+                "turn_rate_deg_s": 0.0,     # arc only: rate at which the velocity turns (deg/s)
+                "accel_std_m_s2": 0.0}}     # optional random acceleration (m/s², per axis)
+
+Optional keys: ``base_rate_deg_s`` and ``joint_rates_deg_s`` (initial rates;
+default at rest — momentum is still zero because the CoM is placed at rest
+and the wheel takes up the rest).  :func:`parse_scenario` validates it and
+names the key and range of anything wrong.
+
+The samplers draw robot states and straight paths whose *capture case*
+(A: crosses the GWS; B: misses the GWS, crosses the current CWS; C: misses the
+current CWS, crosses the RWS; D: misses the RWS) is the one asked for, with
+the target entering from outside the RWS and passing its closest point to the
+system CoM 45–80 s after the start, so there is time to capture.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .config import check_range, reject_unknown_keys
+from .kinematics import VirtualManipulator
+from .params import ActuatorLimits
+from .target import TargetMotion
+
+SCENARIO_KEYS = ("base_attitude_deg", "joint_angles_deg", "target", "base_rate_deg_s", "joint_rates_deg_s")
+TARGET_KEYS = ("kind", "start", "velocity", "turn_rate_deg_s", "accel_std_m_s2")
+TARGET_KINDS = ("line", "arc")
+POSITION_LIMIT_M = 50.0  # targets farther than this are surely a units mistake
+SPEED_LIMIT_M_S = 1.0  # faster than any gripper could match
+TURN_RATE_LIMIT_DEG_S = 10.0
+ACCEL_STD_LIMIT = 0.01  # m/s²
+
+PAPER_SCENARIO: dict[str, Any] = {
+    "base_attitude_deg": 120.0,
+    "joint_angles_deg": [150.0, -90.0],
+    "target": {"kind": "line", "start": [-4.0, -1.0], "velocity": [0.0495, 0.0495]},
+}
+
+# Sampler settings (documented in the env docstring).
+SPEED_RANGE_M_S = (0.03, 0.08)
+CLOSEST_APPROACH_TIME_S = (45.0, 80.0)
+START_OUTSIDE_RWS_M = 0.3  # the target starts at least this far outside the RWS
+CASE_MARGIN_M = 0.1  # distance kept from every workspace boundary, so the case is unambiguous
+MIN_MISS_DISTANCE_M = 0.9  # Case A paths keep clear of the base (half-diagonal 0.71 m)
+ELBOW_RANGE_DEG = (30.0, 150.0)  # |θ2| at the start: away from the θ2 = 0, π singularities
+CASE_D_EXTRA_M = (0.2, 1.0)  # Case D: closest approach this far outside the RWS
+RANDOM_MIX = (("A", 0.25), ("B", 0.25), ("C", 0.25), ("arc", 0.15), ("D", 0.10))
+ARC_TURN_RATE_DEG_S = (0.1, 0.5)
+RANDOM_ACCEL_STD = 1e-4  # m/s², small perturbations on Random-v0's curved paths
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A validated scenario in SI units (rad, rad/s, N·m·s)."""
+
+    base_attitude: float
+    joint_angles: tuple[float, float]
+    target: TargetMotion
+    base_rate: float = 0.0
+    joint_rates: tuple[float, float] = (0.0, 0.0)
+    label: str = "custom"
+
+    def as_dict(self) -> dict[str, Any]:
+        """Back to the plain-dict form (degrees), e.g. to save with results."""
+        kind = "line" if self.target.turn_rate == 0.0 else "arc"
+        target = {
+            "kind": kind,
+            "start": [float(v) for v in self.target.position],
+            "velocity": [float(v) for v in self.target.velocity],
+        }
+        if kind == "arc":
+            target["turn_rate_deg_s"] = math.degrees(self.target.turn_rate)
+        if self.target.accel_std:
+            target["accel_std_m_s2"] = self.target.accel_std
+        return {
+            "base_attitude_deg": math.degrees(self.base_attitude),
+            "joint_angles_deg": [math.degrees(v) for v in self.joint_angles],
+            "base_rate_deg_s": math.degrees(self.base_rate),
+            "joint_rates_deg_s": [math.degrees(v) for v in self.joint_rates],
+            "target": target,
+        }
+
+
+def _pair(owner: str, name: str, value: Any, lo: float, hi: float, unit: str) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != 2:
+        raise ValueError(f"{owner}.{name} must be a pair [x, y] of numbers, got {value!r}")
+    pair = (float(value[0]), float(value[1])) if all(isinstance(v, (int, float, np.number)) for v in value) else value
+    check_range(owner, name, list(pair), lo, hi, unit)
+    return pair  # type: ignore[return-value]
+
+
+def parse_scenario(spec: Mapping[str, Any], limits: ActuatorLimits, label: str = "custom") -> Scenario:
+    """Validate a scenario dict (see module docstring) and convert it to SI units."""
+    reject_unknown_keys("scenario", spec, SCENARIO_KEYS)
+    for key in ("base_attitude_deg", "joint_angles_deg", "target"):
+        if key not in spec:
+            raise ValueError(f"scenario is missing required key {key!r}")
+    check_range("scenario", "base_attitude_deg", spec["base_attitude_deg"], -360.0, 360.0, "deg")
+    lo, hi = limits.joint_angle_min_deg, limits.joint_angle_max_deg
+    joints = _pair("scenario", "joint_angles_deg", spec["joint_angles_deg"], -180.0, 180.0, "deg")
+    for i in range(2):
+        check_range("scenario", f"joint_angles_deg[{i}]", joints[i], lo[i], hi[i], "deg (joint limits)")
+    base_rate = spec.get("base_rate_deg_s", 0.0)
+    check_range("scenario", "base_rate_deg_s", base_rate, -10.0, 10.0, "deg/s")
+    rates = spec.get("joint_rates_deg_s", (0.0, 0.0))
+    joint_rates = _pair("scenario", "joint_rates_deg_s", rates, -10.0, 10.0, "deg/s")
+
+    target = spec["target"]
+    reject_unknown_keys("scenario.target", target, TARGET_KEYS)
+    kind = target.get("kind", "line")
+    if kind not in TARGET_KINDS:
+        raise ValueError(f"scenario.target.kind must be one of {TARGET_KINDS}, got {kind!r}")
+    for key in ("start", "velocity"):
+        if key not in target:
+            raise ValueError(f"scenario.target is missing required key {key!r}")
+    start = _pair("scenario.target", "start", target["start"], -POSITION_LIMIT_M, POSITION_LIMIT_M, "m")
+    velocity = _pair("scenario.target", "velocity", target["velocity"], -SPEED_LIMIT_M_S, SPEED_LIMIT_M_S, "m/s")
+    turn = target.get("turn_rate_deg_s", 0.0)
+    if kind == "line" and turn != 0.0:
+        raise ValueError("scenario.target.turn_rate_deg_s applies to kind 'arc' only; a line has none")
+    check_range("scenario.target", "turn_rate_deg_s", turn, -TURN_RATE_LIMIT_DEG_S, TURN_RATE_LIMIT_DEG_S, "deg/s")
+    accel = target.get("accel_std_m_s2", 0.0)
+    check_range("scenario.target", "accel_std_m_s2", accel, 0.0, ACCEL_STD_LIMIT, "m/s²")
+    motion = TargetMotion(np.array(start), np.array(velocity), math.radians(turn), float(accel))
+    return Scenario(
+        base_attitude=math.radians(spec["base_attitude_deg"]),
+        joint_angles=(math.radians(joints[0]), math.radians(joints[1])),
+        target=motion,
+        base_rate=math.radians(base_rate),
+        joint_rates=(math.radians(joint_rates[0]), math.radians(joint_rates[1])),
+        label=label,
+    )
+
+
+# --- samplers -------------------------------------------------------------------------------
+def _line_distance(center: np.ndarray, point: np.ndarray, direction: np.ndarray) -> float:
+    rel = center - point
+    return abs(rel[0] * direction[1] - rel[1] * direction[0])
+
+
+def _sample_robot(rng: np.random.Generator, limits: ActuatorLimits) -> tuple[float, float, float]:
+    theta0 = rng.uniform(-math.pi, math.pi)
+    margin = math.radians(10.0)
+    theta1 = rng.uniform(limits.joint_angle_min[0] + margin, limits.joint_angle_max[0] - margin)
+    mag = rng.uniform(*np.radians(ELBOW_RANGE_DEG))
+    theta2 = mag if rng.random() < 0.5 else -mag
+    theta2 = float(np.clip(theta2, limits.joint_angle_min[1], limits.joint_angle_max[1]))
+    return float(theta0), float(theta1), theta2
+
+
+def _miss_distance_range(case: str, vm: VirtualManipulator) -> tuple[float, float]:
+    m = CASE_MARGIN_M
+    if case == "A":
+        return MIN_MISS_DISTANCE_M, vm.gws_radius - m
+    if case == "B":
+        return vm.gws_radius + m, vm.cws_radius + vm.b0_hat - m
+    if case == "C":
+        return vm.cws_radius - vm.b0_hat + m, vm.rws_radius - m
+    if case == "D":
+        return vm.rws_radius + CASE_D_EXTRA_M[0], vm.rws_radius + CASE_D_EXTRA_M[1]
+    raise ValueError(f"case must be one of 'A', 'B', 'C', 'D', got {case!r}")
+
+
+def sample_case(
+    case: str,
+    rng: np.random.Generator,
+    vm: VirtualManipulator,
+    limits: ActuatorLimits,
+    horizon_s: float,
+    turn_rate: float = 0.0,
+    accel_std: float = 0.0,
+    max_tries: int = 1000,
+) -> Scenario:
+    """Draw a scenario whose nominal target path, over ``horizon_s`` seconds, is in ``case``.
+
+    A path is accepted only if :meth:`VirtualManipulator.classify_points` on
+    its sampled positions gives exactly ``case`` for the drawn base attitude,
+    its distances from every workspace boundary exceed ``CASE_MARGIN_M``, and
+    its start lies outside the RWS.
+    """
+    lo, hi = _miss_distance_range(case, vm)
+    m = CASE_MARGIN_M
+    for _ in range(max_tries):
+        theta0, theta1, theta2 = _sample_robot(rng, limits)
+        heading = rng.uniform(-math.pi, math.pi)
+        direction = np.array([math.cos(heading), math.sin(heading)])
+        normal = np.array([-direction[1], direction[0]])
+        miss = rng.uniform(lo, hi)
+        closest = miss * normal
+        speed = rng.uniform(*SPEED_RANGE_M_S)
+        t_ca = rng.uniform(*CLOSEST_APPROACH_TIME_S)
+        start = closest - direction * speed * t_ca
+        if np.hypot(*start) < vm.rws_radius + START_OUTSIDE_RWS_M:
+            continue
+        cws_gap = _line_distance(vm.cws_center(theta0), closest, direction) - vm.cws_radius
+        if case == "B" and cws_gap > -m:
+            continue
+        if case == "C" and cws_gap < m:
+            continue
+        motion = TargetMotion(start, direction * speed, turn_rate, accel_std)
+        path = motion.nominal_path(horizon_s, 0.5)
+        if vm.classify_points(path, theta0) != case:
+            continue
+        return Scenario(theta0, (theta1, theta2), motion, label=case)
+    raise RuntimeError(f"could not sample a Case {case} scenario in {max_tries} tries")
+
+
+def sample_random(
+    rng: np.random.Generator, vm: VirtualManipulator, limits: ActuatorLimits, horizon_s: float
+) -> Scenario:
+    """Random-v0's mix: Cases A, B, C on lines, curved paths (any of A–C), and a few Case D."""
+    names = [name for name, _ in RANDOM_MIX]
+    weights = np.array([w for _, w in RANDOM_MIX])
+    choice = names[rng.choice(len(names), p=weights / weights.sum())]
+    if choice != "arc":
+        return sample_case(choice, rng, vm, limits, horizon_s)
+    for _ in range(1000):
+        case = ("A", "B", "C")[rng.integers(3)]
+        turn = math.radians(rng.uniform(*ARC_TURN_RATE_DEG_S)) * (1 if rng.random() < 0.5 else -1)
+        # Draw on a line, then bend it; keep it only if the bent path still reaches the RWS.
+        line = sample_case(case, rng, vm, limits, horizon_s)
+        motion = TargetMotion(line.target.position, line.target.velocity, turn, RANDOM_ACCEL_STD)
+        path = motion.nominal_path(horizon_s, 0.5)
+        label = vm.classify_points(path, line.base_attitude)
+        if label != "D" and np.hypot(*motion.position) >= vm.rws_radius + START_OUTSIDE_RWS_M:
+            return dataclasses.replace(line, target=motion, label=label)
+    raise RuntimeError("could not sample a curved scenario in 1000 tries")

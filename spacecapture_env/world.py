@@ -1,0 +1,296 @@
+"""The pymunk world: base, reaction-wheel rotor, two links and the target.
+
+Design choices, each measured (see README, "Physics validation"):
+
+* Pivot joints use ``error_bias = 0``: pymunk's default position correction
+  pushes the two anchors together with forces applied at different points,
+  which injects spurious angular momentum and turns the base (cm-level end
+  effector error over 60 s).  Without it, drift stays sub-millimetre at
+  1–2 ms sub-steps.
+* Actuators are ``SimpleMotor`` constraints set once per decision: with
+  ``max_force = |τ|`` and a target rate of opposite sign at the actuator's
+  speed limit, the solver applies exactly τ every sub-step until the speed
+  limit is reached, and then only what holds that speed.  That *is* a
+  torque- and speed-limited motor — the wheel can never spin past its
+  momentum capacity and the joints never past their rate limits — at no
+  Python cost per sub-step.
+* The target is a kinematic body with a *sensor* shape: its overlaps are
+  reported but produce no contact impulse, so a collision can never inject
+  momentum into the robot; the task ends the episode on it instead.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pymunk
+
+try:  # pymunk's own step() adds ~1.7 µs of Python per call; the C step is ~1.2 µs for this robot
+    from pymunk._chipmunk import lib as _cp
+except ImportError:  # pragma: no cover - other pymunk builds: fall back to the public API
+    _cp = None
+
+from .dynamics import FreeFloatingModel
+from .params import ActuatorLimits, RobotParams
+
+ROBOT_GROUP = 1  # shapes in one group never collide with each other (no self-collision)
+COLLISION_TYPE_ROBOT = 1
+COLLISION_TYPE_GRIPPER = 2
+COLLISION_TYPE_TARGET = 3
+
+
+class RobotWorld:
+    """One robot and one target in a pymunk space, stepped with held actuator torques."""
+
+    def __init__(
+        self,
+        params: RobotParams,
+        limits: ActuatorLimits,
+        substep: float,
+        target_radius: float,
+    ) -> None:
+        self.params = params
+        self.limits = limits
+        self.substep = substep
+        self.model = FreeFloatingModel.from_params(params)
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        self.space.damping = 1.0  # no damping: a free-floating system in vacuum
+        self._build_robot()
+        self._build_target(target_radius)
+        self.collided = False
+        self.space.on_collision(COLLISION_TYPE_ROBOT, COLLISION_TYPE_TARGET, begin=self._on_robot_hits_target)
+        # Speed limits of the motors, as target rates (rad/s) of each actuator.
+        self._wheel_rate_limit = limits.wheel_momentum_max / params.wheel_rotor_inertia
+        self._joint_rate_limits = limits.joint_rate_max
+        bodies = (*self.bodies, self.wheel)
+        self._mass_table = tuple((bd._body if _cp is not None else bd, bd.mass, bd.moment) for bd in bodies)
+        self._total_mass = sum(bd.mass for bd in bodies)
+        self._ee_offset = params.com_to_next[1]
+        self._rotor_inertia = params.wheel_rotor_inertia
+        self._target_ptr = self.target._body if _cp is not None else None
+        self.space.step(0.0)  # runs pymunk's one-time body checks before the fast path takes over
+        self._fast = None if _cp is None or not hasattr(self.space, "_space") else (_cp.cpSpaceStep, self.space._space)
+
+    # --- construction -----------------------------------------------------------
+    def _build_robot(self) -> None:
+        p = self.params
+        robot_filter = pymunk.ShapeFilter(group=ROBOT_GROUP)
+        self.base = pymunk.Body(p.base_mass - p.wheel_rotor_mass, p.base_inertia - p.wheel_rotor_inertia)
+        self.wheel = pymunk.Body(p.wheel_rotor_mass, p.wheel_rotor_inertia)
+        self.link1 = pymunk.Body(p.link_masses[0], p.link_inertias[0])
+        self.link2 = pymunk.Body(p.link_masses[1], p.link_inertias[1])
+        h = p.base_half_size
+        base_shape = pymunk.Poly.create_box(self.base, (2 * h, 2 * h))
+        a, b, r = p.joint_to_com, p.com_to_next, p.link_radius
+        link1_shape = pymunk.Segment(self.link1, (-a[0], 0.0), (b[0], 0.0), r)
+        link2_shape = pymunk.Segment(self.link2, (-a[1], 0.0), (b[1] - p.gripper_length, 0.0), r)
+        gripper_shape = pymunk.Segment(self.link2, (b[1] - p.gripper_length, 0.0), (b[1], 0.0), r)
+        for shape in (base_shape, link1_shape, link2_shape):
+            shape.collision_type = COLLISION_TYPE_ROBOT
+        gripper_shape.collision_type = COLLISION_TYPE_GRIPPER
+        shapes = (base_shape, link1_shape, link2_shape, gripper_shape)
+        for shape in shapes:
+            shape.filter = robot_filter
+        self.pivot1 = pymunk.PivotJoint(self.base, self.link1, (p.base_to_joint1, 0.0), (-a[0], 0.0))
+        self.pivot2 = pymunk.PivotJoint(self.link1, self.link2, (b[0], 0.0), (-a[1], 0.0))
+        self.wheel_axle = pymunk.PivotJoint(self.base, self.wheel, (0.0, 0.0), (0.0, 0.0))
+        for pivot in (self.pivot1, self.pivot2, self.wheel_axle):
+            pivot.error_bias = 0.0
+            pivot.collide_bodies = False
+        lo, hi = self.limits.joint_angle_min, self.limits.joint_angle_max
+        self.limit1 = pymunk.RotaryLimitJoint(self.base, self.link1, lo[0], hi[0])
+        self.limit2 = pymunk.RotaryLimitJoint(self.link1, self.link2, lo[1], hi[1])
+        self.wheel_motor = pymunk.SimpleMotor(self.base, self.wheel, 0.0)
+        self.joint1_motor = pymunk.SimpleMotor(self.base, self.link1, 0.0)
+        self.joint2_motor = pymunk.SimpleMotor(self.link1, self.link2, 0.0)
+        self.motors = (self.wheel_motor, self.joint1_motor, self.joint2_motor)
+        for motor in self.motors:
+            motor.max_force = 0.0
+        self.space.add(self.base, self.wheel, self.link1, self.link2, *shapes)
+        self.space.add(self.pivot1, self.pivot2, self.wheel_axle, self.limit1, self.limit2, *self.motors)
+        self.bodies = (self.base, self.link1, self.link2)
+
+    def _build_target(self, radius: float) -> None:
+        self.target = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.target_shape = pymunk.Circle(self.target, radius)
+        self.target_shape.sensor = True
+        self.target_shape.collision_type = COLLISION_TYPE_TARGET
+        self.space.add(self.target, self.target_shape)
+
+    def _on_robot_hits_target(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self.collided = True
+
+    # --- state ------------------------------------------------------------------------
+    def set_state(
+        self,
+        base_attitude: float,
+        joint_angles: Sequence[float],
+        base_rate: float = 0.0,
+        joint_rates: Sequence[float] = (0.0, 0.0),
+        wheel_momentum: float = 0.0,
+    ) -> None:
+        """Place the robot with its CoM at the origin and zero linear momentum (rad, rad/s, N·m·s)."""
+        for name, lo, hi, value in (
+            ("joint_angles[0]", self.limits.joint_angle_min[0], self.limits.joint_angle_max[0], joint_angles[0]),
+            ("joint_angles[1]", self.limits.joint_angle_min[1], self.limits.joint_angle_max[1], joint_angles[1]),
+        ):
+            if not lo <= value <= hi:
+                raise ValueError(
+                    f"{name}={math.degrees(value):.2f} deg is outside the joint limits "
+                    f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
+                )
+        phi = np.cumsum([base_attitude, joint_angles[0], joint_angles[1]])
+        rates = np.cumsum([base_rate, joint_rates[0], joint_rates[1]])
+        positions = self.model.body_positions(phi)
+        # Velocities of the CoMs: d/dt Σ C[i,k] u(φ_k) = Σ C[i,k] φ̇_k u'(φ_k): zero total linear momentum.
+        du = np.column_stack([-np.sin(phi), np.cos(phi)]) * rates[:, None]
+        velocities = self.model.com_coeffs @ du
+        for body, pos, vel, angle, rate in zip(self.bodies, positions, velocities, phi, rates, strict=True):
+            body.position = (float(pos[0]), float(pos[1]))
+            body.velocity = (float(vel[0]), float(vel[1]))
+            body.angle = float(angle)
+            body.angular_velocity = float(rate)
+        self.wheel.position = self.base.position
+        self.wheel.velocity = self.base.velocity
+        self.wheel.angle = 0.0
+        self.wheel.angular_velocity = base_rate + wheel_momentum / self.params.wheel_rotor_inertia
+        for motor in self.motors:
+            motor.max_force = 0.0
+        self.collided = False
+        self.space.reindex_shapes_for_body(self.base)
+
+    def set_target(self, position: Sequence[float], velocity: Sequence[float]) -> None:
+        """Place the target body (m, m/s); it moves at that velocity over the next sub-steps."""
+        if _cp is not None:
+            _cp.cpBodySetPosition(self._target_ptr, (float(position[0]), float(position[1])))
+            _cp.cpBodySetVelocity(self._target_ptr, (float(velocity[0]), float(velocity[1])))
+            return
+        self.target.position = (float(position[0]), float(position[1]))
+        self.target.velocity = (float(velocity[0]), float(velocity[1]))
+
+    # --- actuation ----------------------------------------------------------------
+    @staticmethod
+    def _apply(motor: pymunk.SimpleMotor, torque: float, rate_limit: float) -> None:
+        # The motor enforces ω_b − ω_a = −rate: a rate of sign opposite to τ at the
+        # speed limit makes it push with exactly |τ| until that limit is reached.
+        rate = -rate_limit if torque >= 0.0 else rate_limit
+        if _cp is not None:
+            _cp.cpConstraintSetMaxForce(motor._constraint, abs(torque))
+            _cp.cpSimpleMotorSetRate(motor._constraint, rate)
+            return
+        motor.max_force = abs(torque)
+        motor.rate = rate
+
+    def set_torques(self, wheel_torque_on_base: float, joint_torques: Sequence[float]) -> None:
+        """Hold actuator torques (N·m) until changed; callers clip them to the limits."""
+        # The wheel motor's body b is the rotor: it receives −τ_base.
+        self._apply(self.wheel_motor, -wheel_torque_on_base, self._wheel_rate_limit)
+        self._apply(self.joint1_motor, joint_torques[0], self._joint_rate_limits[0])
+        self._apply(self.joint2_motor, joint_torques[1], self._joint_rate_limits[1])
+
+    def set_joint_rate_commands(self, joint_rates: Sequence[float]) -> None:
+        """Let the joint motors track relative rates (rad/s) with their full torque (rate-command mode)."""
+        for motor, rate, tau_max in zip(
+            (self.joint1_motor, self.joint2_motor), joint_rates, self.limits.joint_torque_max, strict=True
+        ):
+            motor.max_force = tau_max
+            motor.rate = -rate
+
+    def step(self, duration: float) -> None:
+        """Advance the physics by ``duration`` seconds in fixed sub-steps."""
+        n = max(1, round(duration / self.substep))
+        h = duration / n
+        if self._fast is None:
+            for _ in range(n):
+                self.space.step(h)
+            return
+        # Same as Space.step minus its bookkeeping, which this world never needs: it adds and
+        # removes nothing during a step, and its one collision callback only sets a flag.
+        cp_step, cp_space = self._fast
+        space = self.space
+        space._locked = True
+        try:
+            for _ in range(n):
+                cp_step(cp_space, h)
+        finally:
+            space._locked = False
+
+    # --- readings -------------------------------------------------------------------
+    def sense(self) -> tuple[float, ...]:
+        """Everything a decision step needs, read once from the bodies (SI units):
+
+        (θ0, ω0, θ1, θ2, θ̇1, θ̇2, h_w, p_ex, p_ey, v_ex, v_ey, L, P_x, P_y) — base attitude and
+        rate, joint angles and rates, wheel momentum, end-effector position and velocity,
+        angular momentum about the system CoM (wheel included) and linear momentum.
+        """
+        if _cp is not None:
+            get_pos, get_vel = _cp.cpBodyGetPosition, _cp.cpBodyGetVelocity
+            get_angle, get_rate = _cp.cpBodyGetAngle, _cp.cpBodyGetAngularVelocity
+        else:
+            get_pos, get_vel = (lambda b: b.position), (lambda b: b.velocity)
+            get_angle, get_rate = (lambda b: b.angle), (lambda b: b.angular_velocity)
+        (b0, m0, i0), (b1, m1, i1), (b2, m2, i2), (bw, mw, iw) = self._mass_table
+        p0, p1, p2, pw = get_pos(b0), get_pos(b1), get_pos(b2), get_pos(bw)
+        v0, v1, v2, vw = get_vel(b0), get_vel(b1), get_vel(b2), get_vel(bw)
+        th0, th1, th2 = get_angle(b0), get_angle(b1), get_angle(b2)
+        w0, w1, w2, ww = get_rate(b0), get_rate(b1), get_rate(b2), get_rate(bw)
+        mx = m0 * p0.x + m1 * p1.x + m2 * p2.x + mw * pw.x
+        my = m0 * p0.y + m1 * p1.y + m2 * p2.y + mw * pw.y
+        px = m0 * v0.x + m1 * v1.x + m2 * v2.x + mw * vw.x
+        py = m0 * v0.y + m1 * v1.y + m2 * v2.y + mw * vw.y
+        cross = (
+            m0 * (p0.x * v0.y - p0.y * v0.x)
+            + m1 * (p1.x * v1.y - p1.y * v1.x)
+            + m2 * (p2.x * v2.y - p2.y * v2.x)
+            + mw * (pw.x * vw.y - pw.y * vw.x)
+        )
+        # About the CoM c: Σ m (r − c) × v = Σ m r × v − c × P.
+        ang_mom = cross - (mx * py - my * px) / self._total_mass + i0 * w0 + i1 * w1 + i2 * w2 + iw * ww
+        d = self._ee_offset
+        c2, s2 = math.cos(th2), math.sin(th2)
+        return (
+            th0,
+            w0,
+            th1 - th0,
+            th2 - th1,
+            w1 - w0,
+            w2 - w1,
+            self._rotor_inertia * (ww - w0),
+            p2.x + d * c2,
+            p2.y + d * s2,
+            v2.x - w2 * d * s2,
+            v2.y + w2 * d * c2,
+            ang_mom,
+            px,
+            py,
+        )
+
+    def state(self) -> tuple[float, float, float, float, float, float, float]:
+        """(θ0, ω0, θ1, θ2, θ̇1, θ̇2, h_w): base attitude and rate, joints, wheel momentum (SI)."""
+        return self.sense()[:7]  # type: ignore[return-value]
+
+    def end_effector(self) -> tuple[float, float]:
+        """End-effector position (m), inertial frame."""
+        return self.sense()[7:9]  # type: ignore[return-value]
+
+    def end_effector_velocity(self) -> tuple[float, float]:
+        """End-effector velocity (m/s), inertial frame."""
+        return self.sense()[9:11]  # type: ignore[return-value]
+
+    def center_of_mass(self) -> np.ndarray:
+        """System CoM (m) from the pymunk bodies."""
+        bodies = (*self.bodies, self.wheel)
+        m = np.array([bd.mass for bd in bodies])
+        pos = np.array([tuple(bd.position) for bd in bodies])
+        return (m @ pos) / m.sum()
+
+    def linear_momentum(self) -> np.ndarray:
+        """Total linear momentum (kg·m/s)."""
+        return np.array(self.sense()[12:14])
+
+    def angular_momentum(self) -> float:
+        """Total angular momentum about the system CoM (N·m·s), wheel included."""
+        return self.sense()[11]
