@@ -312,6 +312,11 @@ class SpaceCaptureEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # a pygame window cannot travel; a copy opens its own
+        return state
+
     # --- helpers ------------------------------------------------------------------------
     def _info(
         self,

@@ -74,6 +74,35 @@ class RobotWorld:
         self.space.step(0.0)  # runs pymunk's one-time body checks before the fast path takes over
         self._fast = None if _cp is None or not hasattr(self.space, "_space") else (_cp.cpSpaceStep, self.space._space)
 
+    # --- pickling / copying ---------------------------------------------------------
+    # The fast path holds raw cffi pointers, which cannot be pickled: a world is saved as
+    # its constructor arguments plus the exact dynamic state, and rebuilt on load.
+    _DYNAMIC_BODIES = ("base", "wheel", "link1", "link2", "target")
+
+    def __getstate__(self) -> dict:
+        bodies = {
+            name: (tuple(bd.position), tuple(bd.velocity), bd.angle, bd.angular_velocity)
+            for name in self._DYNAMIC_BODIES
+            for bd in (getattr(self, name),)
+        }
+        motors = [(m.max_force, m.rate) for m in self.motors]
+        return {
+            "args": (self.params, self.limits, self.substep, self.target_shape.radius),
+            "bodies": bodies,
+            "motors": motors,
+            "collided": self.collided,
+        }
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(*state["args"])
+        for name, (pos, vel, angle, rate) in state["bodies"].items():
+            bd = getattr(self, name)
+            bd.position, bd.velocity, bd.angle, bd.angular_velocity = pos, vel, angle, rate
+        for motor, (max_force, rate) in zip(self.motors, state["motors"], strict=True):
+            motor.max_force, motor.rate = max_force, rate
+        self.collided = state["collided"]
+        self.space.reindex_shapes_for_body(self.base)
+
     # --- construction -----------------------------------------------------------
     def _build_robot(self) -> None:
         p = self.params
