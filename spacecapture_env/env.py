@@ -24,6 +24,7 @@ from .world import RobotWorld
 SCENARIO_MODES = ("paper", "A", "B", "C", "D", "random")
 RESET_OPTION_KEYS = ("scenario",)
 PATH_PREVIEW_STEP_S = 0.5  # sampling of the nominal target path (case test and drawing)
+TURN_TORQUE_SHARE = 2.0 / 3.0  # samplers budget base turns at this share of the wheel torque
 
 
 class SpaceCaptureEnv(gym.Env):
@@ -52,7 +53,7 @@ class SpaceCaptureEnv(gym.Env):
 
     | idx | ``control_mode="torque"`` (default)          | ``control_mode="rate"``               |
     |-----|----------------------------------------------|---------------------------------------|
-    | 0   | wheel torque on the base, × 0.2 N·m          | base rate command, × 0.05 rad/s       |
+    | 0   | wheel torque on the base, × 1.0 N·m          | base rate command, × 0.05 rad/s       |
     | 1   | joint 1 torque, × 10 N·m                     | joint 1 rate command, × 0.1 rad/s     |
     | 2   | joint 2 torque, × 10 N·m                     | joint 2 rate command, × 0.1 rad/s     |
 
@@ -107,7 +108,10 @@ class SpaceCaptureEnv(gym.Env):
     within 10° of its limits, |θ2| ∈ [30°, 150°] with a random sign, and a
     straight path at 0.03–0.08 m/s whose case, over the episode, is the named
     one (kept 0.1 m clear of every workspace boundary), starting ≥ 0.3 m
-    outside the RWS and passing its closest point 45–80 s after the start.
+    outside the RWS and passing its closest point 45–80 s after the start —
+    later when the base must turn far: never sooner than the wheel's fastest
+    rest-to-rest turn (at 2/3 of its torque) to the path's optimal rendezvous
+    attitude plus 25 s, and at least 40 s before the time limit.
     ``-Random-v0``: 25 % each A, B, C lines, 15 % arcs (0.1–0.5 °/s turn,
     1e-4 m/s² random accelerations), 10 % Case D.  ``reset(options={"scenario":
     {...}})`` poses any scenario (``spacecapture_env.scenario``).
@@ -193,9 +197,9 @@ class SpaceCaptureEnv(gym.Env):
             self._scenario_mode = "fixed"
             self._fixed_scenario = parse_scenario(scenario, self.limits)
 
-        self.world = RobotWorld(self.robot_params, self.limits, physics_substep_s, self.target_radius)
-        self.model = self.world.model
-        self.robot = SpaceRobot(self.world, self.limits, self.model, control_mode)
+        self.physics_substep = float(physics_substep_s)
+        self.control_mode = control_mode
+        self._build_world()
         self.sensors = Sensors(self.noise, self.limits.wheel_momentum_max)
         self.task = CaptureTask(
             self.reward_weights,
@@ -232,13 +236,19 @@ class SpaceCaptureEnv(gym.Env):
         elif self._fixed_scenario is not None:
             scenario = self._fixed_scenario
         elif self._scenario_mode == "random":
-            scenario = sample_random(self.np_random, self.vm, self.limits, self.time_limit_s)
+            scenario = sample_random(self.np_random, self.vm, self.limits, self.time_limit_s, self._turn_time)
         else:
-            scenario = sample_case(self._scenario_mode, self.np_random, self.vm, self.limits, self.time_limit_s)
+            scenario = sample_case(
+                self._scenario_mode, self.np_random, self.vm, self.limits, self.time_limit_s, turn_time=self._turn_time
+            )
         self.scenario = scenario
         self.target = scenario.target.copy()
+        self._build_world()
+        # The wheel takes up whatever momentum initial rates would give: total momentum stays zero.
+        q = (scenario.base_attitude, *scenario.joint_angles)
+        wheel_momentum = -self.model.angular_momentum(q, (scenario.base_rate, *scenario.joint_rates), 0.0)
         self.world.set_state(
-            scenario.base_attitude, scenario.joint_angles, scenario.base_rate, scenario.joint_rates, 0.0
+            scenario.base_attitude, scenario.joint_angles, scenario.base_rate, scenario.joint_rates, wheel_momentum
         )
         self.world.set_target(self.target.position, self.target.velocity)
         self._target_path = self.target.nominal_path(self.time_limit_s, PATH_PREVIEW_STEP_S)
@@ -318,6 +328,19 @@ class SpaceCaptureEnv(gym.Env):
         return state
 
     # --- helpers ------------------------------------------------------------------------
+    def _build_world(self) -> None:
+        # A fresh world per episode: pymunk keeps solver warm-start impulses that no public call clears,
+        # and they would make an episode depend (at round-off) on the one before it.
+        self.world = RobotWorld(self.robot_params, self.limits, self.physics_substep, self.target_radius)
+        self.model = self.world.model
+        self.robot = SpaceRobot(self.world, self.limits, self.model, self.control_mode)
+
+    def _turn_time(self, angle: float, configuration: tuple[float, float, float]) -> float:
+        """Fastest rest-to-rest base turn by ``angle`` (rad) with the arm locked, at 2/3 of the wheel torque (s)."""
+        locked_inertia = self.model.relative_mass_matrix(configuration)[0, 0]
+        accel = TURN_TORQUE_SHARE * self.limits.wheel_torque_max / locked_inertia
+        return 2.0 * math.sqrt(abs(angle) / accel)
+
     def _info(
         self,
         sensed: tuple[float, ...],

@@ -146,6 +146,32 @@ class VirtualManipulator:
         t1 = wrap_angle(phi - base_attitude)
         return t1, t2
 
+    def dexterity_batch(self, elbow_angles: np.ndarray) -> np.ndarray:
+        """Vectorized D = 1/cond(Ĵ_m2): it depends on θ2 alone (the base and θ1 only rotate Ĵ_m2).
+
+        From ‖Ĵ‖_F² = L̂1² + 2L̂2² + 2L̂1L̂2·cos θ2 and det Ĵ = L̂1L̂2·sin θ2, the singular values are
+        σ² = (F ± √(F² − 4·det²))/2.
+        """
+        l1, l2 = self.L1_hat, self.L2_hat
+        frob = l1 * l1 + 2.0 * l2 * l2 + 2.0 * l1 * l2 * np.cos(elbow_angles)
+        det = l1 * l2 * np.sin(elbow_angles)
+        root = np.sqrt(np.maximum(frob * frob - 4.0 * det * det, 0.0))
+        return np.sqrt(np.maximum(frob - root, 0.0) / (frob + root))
+
+    def inverse_kinematics_batch(
+        self, points: np.ndarray, base_attitude: float, elbow_sign: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Vectorized :meth:`inverse_kinematics` over N×2 points: (θ1, θ2, reachable mask)."""
+        rel = np.asarray(points, dtype=float) - self.cws_center(base_attitude)
+        r2 = np.einsum("ij,ij->i", rel, rel)
+        l1, l2 = self.L1_hat, self.L2_hat
+        c2 = (r2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
+        reachable = np.abs(c2) <= 1.0
+        t2 = np.arccos(np.clip(c2, -1.0, 1.0)) * (1.0 if elbow_sign >= 0 else -1.0)
+        phi = np.arctan2(rel[:, 1], rel[:, 0]) - np.arctan2(l2 * np.sin(t2), l1 + l2 * np.cos(t2))
+        t1 = (phi - base_attitude + np.pi) % (2.0 * np.pi) - np.pi
+        return t1, t2, reachable
+
     # --- capture cases ----------------------------------------------------------------
     def classify_points(self, path_points: np.ndarray, base_attitude: float) -> str:
         """Capture case ("A"–"D") of a sampled path (N×2, m) for the current base attitude (rad)."""

@@ -7,11 +7,15 @@ assembly keeps Table 1's 400 kg and 30 kg·m².
 
 Actuator defaults and what they are based on
 --------------------------------------------
-* Reaction wheel: 12 N·m·s momentum capacity, 0.2 N·m torque, rotor 0.02 kg·m²
-  (so capacity is reached at 600 rad/s ≈ 5700 rpm).  These are the figures of
-  the 12 N·m·s class of commercial wheels flown on small and medium satellites
-  (for example Honeywell's HR12 data sheet: 12 N·m·s at 6000 rpm, 0.2 N·m
-  reaction torque).  The paper's case needs about 1–3 N·m·s, well inside it.
+* Reaction wheel: 12 N·m·s momentum capacity, 1.0 N·m torque, rotor 0.02 kg·m²
+  (capacity reached at 600 rad/s ≈ 5700 rpm).  The capacity is that of the
+  12 N·m·s class of commercial wheels flown on small and medium satellites
+  (Honeywell's HR12 data sheet: 12 N·m·s at 6000 rpm); the paper's case needs
+  1–3 N·m·s of it.  Their torque, ~0.2 N·m, is too little for this arm: the
+  wheel must cancel the reaction of the arm's starts and stops, which reach
+  ~1 N·m, and with 0.2 N·m the expert's capture rate fell (measured, README
+  "Choice of wheel torque").  1 N·m is the torque of the largest wheels or of
+  a small control-moment gyro; both ``limits`` values are configurable.
 * Joints: 10 N·m torque and 0.1 rad/s (5.7 °/s) speed.  Space arms are slow
   and geared: the joint speeds of flown manipulators are a few degrees per
   second (the SSRMS and JEMRMS are specified at 4–6 °/s with no payload), and
@@ -71,7 +75,7 @@ class RobotParams:
 class ActuatorLimits:
     """Torque, speed, momentum and angle limits of the wheel and the joints."""
 
-    wheel_torque_max: float = spec(0.2, 1e-4, 100.0, "N·m", "reaction wheel maximum torque")
+    wheel_torque_max: float = spec(1.0, 1e-4, 100.0, "N·m", "reaction wheel maximum torque")
     wheel_momentum_max: float = spec(12.0, 1e-3, 1e4, "N·m·s", "wheel momentum capacity, relative to base")
     joint_torque_max: tuple[float, float] = spec((10.0, 10.0), 1e-3, 1e4, "N·m", "joint torque limits")
     joint_rate_max: tuple[float, float] = spec((0.1, 0.1), 1e-3, 10.0, "rad/s", "joint motor speed limits")
@@ -104,3 +108,6 @@ class SensorNoise:
     rate_deg_s: float = spec(0.1, 0.0, 10.0, "deg/s", "base gyro and joint tachometers")
     camera_m: float = spec(0.005, 0.0, 1.0, "m", "hand-eye camera, per axis")
     wheel_momentum: float = spec(0.0, 0.0, 10.0, "N·m·s", "wheel tachometer (noise-free by default)")
+
+    def __post_init__(self) -> None:
+        validate_fields(self)

@@ -20,14 +20,19 @@ The samplers draw robot states and straight paths whose *capture case*
 (A: crosses the GWS; B: misses the GWS, crosses the current CWS; C: misses the
 current CWS, crosses the RWS; D: misses the RWS) is the one asked for, with
 the target entering from outside the RWS and passing its closest point to the
-system CoM 45–80 s after the start, so there is time to capture.
+system CoM 45–80 s after the start, so there is time to capture.  "Time to
+capture" is made physical: when a ``turn_time`` callable is given (the env
+passes the wheel's fastest rest-to-rest turn of the locked robot at 2/3 of its
+torque), the closest approach comes no sooner than that turn to the path's
+optimal rendezvous attitude plus ``TURN_MARGIN_S``, shifting the 45–80 s window
+later, and at least ``END_MARGIN_S`` before the time limit.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -59,6 +64,8 @@ CASE_MARGIN_M = 0.1  # distance kept from every workspace boundary, so the case 
 MIN_MISS_DISTANCE_M = 0.9  # Case A paths keep clear of the base (half-diagonal 0.71 m)
 ELBOW_RANGE_DEG = (30.0, 150.0)  # |θ2| at the start: away from the θ2 = 0, π singularities
 CASE_D_EXTRA_M = (0.2, 1.0)  # Case D: closest approach this far outside the RWS
+TURN_MARGIN_S = 25.0  # time beyond the base's fastest turn, for the arm to settle onto the target
+END_MARGIN_S = 40.0  # the closest approach comes at least this long before the time limit
 RANDOM_MIX = (("A", 0.25), ("B", 0.25), ("C", 0.25), ("arc", 0.15), ("D", 0.10))
 ARC_TURN_RATE_DEG_S = (0.1, 0.5)
 RANDOM_ACCEL_STD = 1e-4  # m/s², small perturbations on Random-v0's curved paths
@@ -185,6 +192,7 @@ def sample_case(
     turn_rate: float = 0.0,
     accel_std: float = 0.0,
     max_tries: int = 1000,
+    turn_time: Callable[[float, tuple[float, float, float]], float] | None = None,
 ) -> Scenario:
     """Draw a scenario whose nominal target path, over ``horizon_s`` seconds, is in ``case``.
 
@@ -203,7 +211,16 @@ def sample_case(
         miss = rng.uniform(lo, hi)
         closest = miss * normal
         speed = rng.uniform(*SPEED_RANGE_M_S)
-        t_ca = rng.uniform(*CLOSEST_APPROACH_TIME_S)
+        t_lo, t_hi = CLOSEST_APPROACH_TIME_S
+        if turn_time is not None and case != "D":
+            # Optimal rendezvous attitude points at the path's closest point (eq 28).
+            turn = abs(math.remainder(math.atan2(closest[1], closest[0]) - theta0, 2.0 * math.pi))
+            shift = max(0.0, turn_time(turn, (theta0, theta1, theta2)) + TURN_MARGIN_S - t_lo)
+            t_lo, t_hi = t_lo + shift, t_hi + shift
+            if t_lo > horizon_s - END_MARGIN_S:
+                continue
+            t_hi = min(t_hi, horizon_s - END_MARGIN_S)
+        t_ca = rng.uniform(t_lo, t_hi)
         start = closest - direction * speed * t_ca
         if np.hypot(*start) < vm.rws_radius + START_OUTSIDE_RWS_M:
             continue
@@ -221,19 +238,23 @@ def sample_case(
 
 
 def sample_random(
-    rng: np.random.Generator, vm: VirtualManipulator, limits: ActuatorLimits, horizon_s: float
+    rng: np.random.Generator,
+    vm: VirtualManipulator,
+    limits: ActuatorLimits,
+    horizon_s: float,
+    turn_time: Callable[[float, tuple[float, float, float]], float] | None = None,
 ) -> Scenario:
     """Random-v0's mix: Cases A, B, C on lines, curved paths (any of A–C), and a few Case D."""
     names = [name for name, _ in RANDOM_MIX]
     weights = np.array([w for _, w in RANDOM_MIX])
     choice = names[rng.choice(len(names), p=weights / weights.sum())]
     if choice != "arc":
-        return sample_case(choice, rng, vm, limits, horizon_s)
+        return sample_case(choice, rng, vm, limits, horizon_s, turn_time=turn_time)
     for _ in range(1000):
         case = ("A", "B", "C")[rng.integers(3)]
         turn = math.radians(rng.uniform(*ARC_TURN_RATE_DEG_S)) * (1 if rng.random() < 0.5 else -1)
         # Draw on a line, then bend it; keep it only if the bent path still reaches the RWS.
-        line = sample_case(case, rng, vm, limits, horizon_s)
+        line = sample_case(case, rng, vm, limits, horizon_s, turn_time=turn_time)
         motion = TargetMotion(line.target.position, line.target.velocity, turn, RANDOM_ACCEL_STD)
         path = motion.nominal_path(horizon_s, 0.5)
         label = vm.classify_points(path, line.base_attitude)

@@ -4,9 +4,10 @@ Design choices, each measured (see README, "Physics validation"):
 
 * Pivot joints use ``error_bias = 0``: pymunk's default position correction
   pushes the two anchors together with forces applied at different points,
-  which injects spurious angular momentum and turns the base (cm-level end
-  effector error over 60 s).  Without it, drift stays sub-millimetre at
-  1–2 ms sub-steps.
+  which injects spurious angular momentum (measured over 60 s of random
+  held torques at 2.5 ms sub-steps: 6–30× the drift without it).  Without
+  it the end effector stays within 0.06 mm of the independent model over
+  60 s and |L| below 2.2e-6 N·m·s.
 * Actuators are ``SimpleMotor`` constraints set once per decision: with
   ``max_force = |τ|`` and a target rate of opposite sign at the actuator's
   speed limit, the solver applies exactly τ every sub-step until the speed
@@ -35,6 +36,7 @@ except ImportError:  # pragma: no cover - other pymunk builds: fall back to the 
 from .dynamics import FreeFloatingModel
 from .params import ActuatorLimits, RobotParams
 
+SOLVER_ITERATIONS = 15
 ROBOT_GROUP = 1  # shapes in one group never collide with each other (no self-collision)
 COLLISION_TYPE_ROBOT = 1
 COLLISION_TYPE_GRIPPER = 2
@@ -58,6 +60,9 @@ class RobotWorld:
         self.space = pymunk.Space()
         self.space.gravity = (0.0, 0.0)
         self.space.damping = 1.0  # no damping: a free-floating system in vacuum
+        # 15 solver iterations hold the motors' speed limits exactly when both joints push at once
+        # (10, pymunk's default, overshot 0.1 rad/s by 0.34 %); measured cost +7 % per sub-step.
+        self.space.iterations = SOLVER_ITERATIONS
         self._build_robot()
         self._build_target(target_radius)
         self.collided = False
