@@ -126,6 +126,7 @@ class CapturePolicy(Policy):
 
     name = "capture"
     uses_wheel = True
+    joint_limit_guard = False  # the classical baselines plan in Cartesian space only
 
     def __init__(self, knowledge: RobotKnowledge) -> None:
         super().__init__(knowledge)
@@ -207,7 +208,10 @@ class CapturePolicy(Policy):
             self.terminal = True
             time_to_point = 0.0
         t_left = max(time_to_point, planning.T_LEFT_FLOOR_S)
-        self._set_plan(goal, config, point, dexterity, t_left, feasible)
+        if self.terminal and self.plan.capture_configuration is not None:
+            self.plan.t_left = t_left  # the committed Θ_bst stays on record while the arm tracks the target
+        else:
+            self._set_plan(goal, config, point, dexterity, t_left, feasible)
         rel = p - r.end_effector
         v_ed = planning.end_effector_velocity(rel, v, t_left, gain)
         omega0_d = planning.base_rate(goal, r.base_attitude, t_left, gain) if goal is not None else 0.0

@@ -254,6 +254,7 @@ class SpaceCaptureEnv(gym.Env):
         self._target_path = self.target.nominal_path(self.time_limit_s, PATH_PREVIEW_STEP_S)
         self.case = self.vm.classify_points(self._target_path, scenario.base_attitude)
         self._t = 0.0
+        self._steps = 0
         self._status = "running"
         sensed = self.world.sense()
         tp = self.target.position
@@ -276,7 +277,8 @@ class SpaceCaptureEnv(gym.Env):
         x1, y1 = self.target.position
         self.world.set_target((x0, y0), ((x1 - x0) * self.decision_rate, (y1 - y0) * self.decision_rate))
         self.world.step(self.decision_period)
-        self._t += self.decision_period
+        self._steps += 1
+        self._t = self._steps * self.decision_period  # a product, not a running sum: no drift
 
         sensed = self.world.sense()
         tp, tv = self.target.position, self.target.velocity

@@ -1,0 +1,337 @@
+"""The ``spacecapture`` command line (console script ``spacecapture = "agents.cli:main"``).
+
+    spacecapture evaluate --policy cpc --env SpaceCapture-Paper-v0 --episodes 20 --seed 0 \\
+        [--json out.json] [--plot DIR] [--video FILE] [--env-kwargs JSON] [--no-progress]
+
+Also ``python -m agents.cli ...``.  Subcommands live in :data:`SUBCOMMANDS`:
+each is a (help, add-arguments function, run function) triple, so another
+one (``train``, ``benchmark``) is added by writing its two functions and one
+entry.  A run function gets the parsed arguments and the parser (for
+``parser.error``) and returns the exit status.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+DEFAULT_ENV = "SpaceCapture-Paper-v0"
+VIDEO_MAX_FRAMES = 300  # default cap on animation frames: the frame stride is chosen to stay under it
+VIDEO_SIZE = 400  # px, square frames of the animation
+
+
+# --------------------------------------------------------------------------- argument types
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    try:
+        value = json.loads(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({exc}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object like '{{\"time_limit_s\": 60}}', got {text!r}")
+    return value
+
+
+# --------------------------------------------------------------------------- evaluate
+def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``spacecapture evaluate``."""
+    from .evaluate import EVALUATION_SEED_BASE, SEED_BLOCK, scripted_policy_names
+
+    parser.add_argument(
+        "--policy",
+        default="cpc",
+        help=f"scripted policy ({', '.join(scripted_policy_names())}) or the path of a saved SB3 model .zip "
+        "(default: %(default)s)",
+    )
+    parser.add_argument("--env", default=DEFAULT_ENV, help="gymnasium env id (default: %(default)s)")
+    parser.add_argument(
+        "--episodes", type=_positive_int, default=20, help=f"episodes, 1–{SEED_BLOCK} (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=_non_negative_int,
+        default=0,
+        help=f"evaluation seed block: episode i uses env seed {EVALUATION_SEED_BASE} + {SEED_BLOCK}·SEED + i "
+        "(default: %(default)s)",
+    )
+    parser.add_argument("--json", metavar="FILE", default=None, help="write the full report (per episode too) as JSON")
+    parser.add_argument("--plot", metavar="DIR", default=None, help="record episode 0, write fig6/fig7/fig8.png here")
+    parser.add_argument(
+        "--video", metavar="FILE", default=None, help="re-run episode 0 rendered and write it as .gif (or .mp4)"
+    )
+    parser.add_argument(
+        "--video-fps", type=_positive_float, default=20.0, help="animation frame rate, frames/s (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--video-stride",
+        type=_positive_int,
+        default=None,
+        help=f"keep every N-th decision as a frame (default: enough to stay under {VIDEO_MAX_FRAMES} frames)",
+    )
+    parser.add_argument(
+        "--env-kwargs",
+        type=_json_object,
+        default=None,
+        metavar="JSON",
+        help="keyword arguments for gym.make as a JSON object, e.g. '{\"time_limit_s\": 60}' "
+        "(max_episode_steps allowed; set from time_limit_s when absent)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _fmt(value: float | None, digits: int = 3, scale: float = 1.0) -> str:
+    if value is None:
+        return "–"
+    return f"{value * scale:.{digits}f}"
+
+
+def format_report(report: dict[str, Any]) -> str:
+    """Human-readable summary of an :func:`agents.evaluate.evaluate` report."""
+    agg = report["aggregate"]
+    seeds = report["seeds"]
+    lines = [
+        f"{report['policy']} on {report['env_id']}: {report['episodes']} episodes, "
+        f"env seeds {seeds[0]}–{seeds[-1]} (spacecapture {report['version']})",
+    ]
+    if report.get("env_kwargs"):
+        lines.append(f"env kwargs: {json.dumps(report['env_kwargs'])}")
+    rows = [
+        ("success rate", "success_rate", "%", 1, 100.0),
+        ("time to capture", "time_to_capture", "s", 2, 1.0),
+        ("final capture error", "final_capture_error", "mm", 1, 1000.0),
+        ("base attitude change", "base_attitude_change", "deg", 2, 1.0),
+        ("peak wheel momentum", "peak_wheel_momentum", "N·m·s", 3, 1.0),
+        ("peak wheel momentum", "peak_wheel_momentum_fraction", "% capacity", 1, 100.0),
+        ("joint effort", "joint_effort", "N²·m²·s", 3, 1.0),
+        ("dexterity at capture", "dexterity_at_capture", "%", 1, 100.0),
+        ("episode return", "episode_return", "", 3, 1.0),
+    ]
+    header = f"  {'metric':<22} {'unit':<11} {'mean':>10}   {'95 % CI':<23} {'n':>4}"
+    lines += ["", header, "  " + "-" * (len(header) - 2)]
+    for label, key, unit, digits, scale in rows:
+        stat = agg[key]
+        ci = "–"
+        if stat["n"]:
+            ci = f"[{_fmt(stat['ci_low'], digits, scale)}, {_fmt(stat['ci_high'], digits, scale)}]"
+        lines.append(f"  {label:<22} {unit:<11} {_fmt(stat['mean'], digits, scale):>10}   {ci:<23} {stat['n']:>4}")
+    reasons = ", ".join(f"{name} {count}" for name, count in agg["termination_reasons"].items())
+    lines += ["", f"termination: {reasons}"]
+    cases = ", ".join(
+        f"{case} {row['successes']}/{row['episodes']} ({100.0 * row['success_rate']:.0f} %)"
+        for case, row in agg["per_case"].items()
+    )
+    lines.append(f"success per case: {cases}")
+    plan = report["per_episode"][0].get("plan")
+    if plan:
+        lines.append("")
+        lines.append(format_plan(plan))
+    return "\n".join(lines)
+
+
+def format_plan(plan: dict[str, Any]) -> str:
+    """One line of a scripted policy's final plan (angles in deg, point in m)."""
+    attitude = plan.get("rendezvous_attitude")
+    config = plan.get("capture_configuration")
+    point = plan.get("capture_point")
+    parts = [f"case {plan.get('case', '?')}"]
+    parts.append("rendezvous attitude " + ("–" if attitude is None else f"{math.degrees(attitude):.2f}°"))
+    parts.append(
+        "capture configuration "
+        + ("–" if config is None else "[" + ", ".join(f"{math.degrees(a):.2f}°" for a in config) + "]")
+    )
+    parts.append("capture point " + ("–" if point is None else "(" + ", ".join(f"{p:.3f}" for p in point) + ") m"))
+    if plan.get("dexterity") is not None:
+        parts.append(f"dexterity {100.0 * plan['dexterity']:.1f} %")
+    return "plan of episode 0 at its end: " + ", ".join(parts)
+
+
+def _frame_stride(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any] | None) -> int:
+    if args.video_stride is not None:
+        return args.video_stride
+    from .evaluate import make_env
+
+    env = make_env(env_id, env_kwargs)
+    try:
+        max_steps = env.spec.max_episode_steps if env.spec is not None else None
+    finally:
+        env.close()
+    if not max_steps:
+        return 1
+    return max(1, math.ceil(max_steps / VIDEO_MAX_FRAMES))
+
+
+def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``spacecapture evaluate``: evaluate, print the report, optionally write JSON, figures and an animation."""
+    from .evaluate import evaluate, make_env, record_episode, validate_arguments
+
+    try:
+        validate_arguments(args.env, args.policy, args.episodes, args.seed, args.env_kwargs)
+        make_env(args.env, args.env_kwargs).close()  # bad env kwargs are usage errors, found before any episode
+    except ValueError as exc:
+        parser.error(str(exc))
+    if args.video is not None and Path(args.video).suffix.lower() not in (".gif", ".mp4"):
+        parser.error(f"--video must end in .gif or .mp4, got {args.video!r}")
+
+    command = list(getattr(args, "argv", None) or sys.argv)
+    report = evaluate(
+        args.env,
+        args.policy,
+        args.episodes,
+        seed=args.seed,
+        env_kwargs=args.env_kwargs,
+        progress=not args.no_progress,
+        command=command,
+    )
+    print(format_report(report))
+    if args.json is not None:
+        from spacecapture_env.io import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps(report, indent=2, allow_nan=False) + "\n")
+        print(f"\nwrote {args.json}")
+
+    if args.plot is not None or args.video is not None:
+        from . import plots
+
+        stride = _frame_stride(args, args.env, args.env_kwargs) if args.video is not None else 1
+        size = (VIDEO_SIZE, VIDEO_SIZE) if args.video is not None else None
+        episode = record_episode(
+            args.env,
+            args.policy,
+            seed=args.seed,
+            index=0,
+            env_kwargs=args.env_kwargs,
+            render=args.video is not None,
+            frame_stride=stride,
+            render_size=size,
+        )
+        first = report["per_episode"][0]
+        again = episode.metrics()
+        if again != first:
+            differing = sorted(k for k in first if first[k] != again.get(k))
+            print(f"warning: the re-run of episode 0 differs from the evaluation in {differing}", file=sys.stderr)
+        if args.plot is not None:
+            folder = Path(args.plot)
+            assert episode.record is not None
+            written = [
+                plots.fig6_attitude_and_joints(episode.record, folder / "fig6.png"),
+                plots.fig7_target_relative(episode.record, folder / "fig7.png"),
+                plots.fig8_snapshots(episode.record, folder / "fig8.png"),
+            ]
+            print("wrote " + ", ".join(str(p) for p in written))
+        if args.video is not None:
+            assert episode.frames is not None
+            path = plots.write_video(episode.frames, args.video, args.video_fps)
+            print(f"wrote {path} ({len(episode.frames)} frames, every {stride} decisions, {args.video_fps:g} fps)")
+    return 0
+
+
+# --------------------------------------------------------------------------- benchmark
+def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``spacecapture benchmark``."""
+    from .benchmark import DEFAULT_ENVS, DEFAULT_POLICIES
+
+    parser.add_argument("--episodes", type=_positive_int, default=100, help="episodes per (policy, env) (default: 100)")
+    parser.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES), help="scripted policies or model zips")
+    parser.add_argument("--no-pretrained", action="store_true", help="leave out the shipped learned models")
+    parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), help="env ids (default: the four case envs)")
+    parser.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed block (default: 0)")
+    parser.add_argument("--jobs", type=_positive_int, default=2, help="worker processes (default: 2)")
+    parser.add_argument("--out", default="results", help="output folder (default: results/)")
+
+
+def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``spacecapture benchmark``: the whole comparison table."""
+    from .benchmark import markdown_table, pretrained_models, run_benchmark
+
+    policies = list(args.policies) + ([] if args.no_pretrained else pretrained_models())
+    try:
+        reports = run_benchmark(args.episodes, policies, args.envs, args.out, args.jobs, args.seed, args.argv)
+    except ValueError as exc:
+        parser.error(str(exc))
+    print(markdown_table(reports))
+    print(f"wrote {Path(args.out) / 'benchmark.json'} and {Path(args.out) / 'benchmark.md'}")
+    return 0
+
+
+# --------------------------------------------------------------------------- entry point
+AddArguments = Callable[[argparse.ArgumentParser], None]
+Run = Callable[[argparse.Namespace, argparse.ArgumentParser], int]
+
+SUBCOMMANDS: dict[str, tuple[str, AddArguments, Run]] = {
+    "evaluate": (
+        "evaluate a scripted policy or a saved SB3 model on fixed evaluation seeds",
+        add_evaluate_arguments,
+        run_evaluate,
+    ),
+    "benchmark": (
+        "evaluate every policy on every env id with the fixed evaluation seeds and write the table",
+        add_benchmark_arguments,
+        run_benchmark_command,
+    ),
+}
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    """The top-level parser and one sub-parser per entry of :data:`SUBCOMMANDS`."""
+    parser = argparse.ArgumentParser(
+        prog="spacecapture",
+        description="spacecapture: free-floating space robot capture benchmark (Xu et al., 2009).",
+    )
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    subparsers: dict[str, argparse.ArgumentParser] = {}
+    for name, (help_text, add_arguments, run) in SUBCOMMANDS.items():
+        sub = commands.add_parser(name, help=help_text, description=help_text[:1].upper() + help_text[1:] + ".")
+        add_arguments(sub)
+        sub.set_defaults(run=run)
+        subparsers[name] = sub
+    return parser, subparsers
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv`` (default ``sys.argv[1:]``) and run the subcommand; returns its exit status.
+
+    Bad arguments exit with status 2 and a message naming the argument (argparse).
+    """
+    parser, subparsers = build_parser()
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(args_list)
+    args.argv = ["spacecapture", *args_list]
+    return int(args.run(args, subparsers[args.command]))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
