@@ -19,7 +19,7 @@ T_LEFT_FLOOR_S = 2.0  # t_left never below this: the last approach becomes a 2 s
 SINGULARITY_BAND = 0.1  # |sin θ2| below which the damped reciprocal engages
 SINGULARITY_DAMPING = 0.05  # λ_s at sin θ2 = 0
 WHEEL_SAFETY_FACTOR = 1.5
-TIE_BAND = 0.02  # chord points within 2 % of the best dexterity count as tied  # eq 48: L_max = h_max / 1.5
+TIE_BAND = 0.001  # chord points within 2 % of the best dexterity count as tied  # eq 48: L_max = h_max / 1.5
 
 
 @dataclasses.dataclass
@@ -87,15 +87,17 @@ def best_capture_configuration(
     chord = line_chord(point, velocity / speed, vm.cws_center(base_attitude), vm.cws_radius)
     if chord is None:
         return None
-    s_lo, s_hi = max(chord[0], earliest_s * speed), chord[1]
-    if s_lo >= s_hi:
-        return None
+    s_lo, s_hi = chord
+    # The grid spans the whole chord, fixed in space as the target moves along it; points the target
+    # reaches before ``earliest_s`` are masked out rather than the grid re-spread over what is left,
+    # which would slide every point forward each step.
     shrink = 1.0 - 1e-9  # keep the endpoints strictly inside the CWS (IK of a boundary point is singular)
     mid = 0.5 * (s_lo + s_hi)
     s_values = np.linspace(mid - shrink * (mid - s_lo), mid + shrink * (s_hi - mid), n_points)
     points = point[None, :] + (velocity / speed)[None, :] * s_values[:, None]
     t1, t2, ok = vm.inverse_kinematics_batch(points, base_attitude, elbow_sign)
     ok &= (t1 >= joint_min[0]) & (t1 <= joint_max[0]) & (t2 >= joint_min[1]) & (t2 <= joint_max[1])
+    ok &= s_values >= max(earliest_s, 0.0) * speed
     feasible = int(ok.sum())
     if feasible == 0:
         return None
@@ -153,4 +155,3 @@ def limit_joint_rates(rates: np.ndarray, rate_max: float, h_theta: np.ndarray, m
     limit = min(rate_max, momentum_max / h_norm) if h_norm > 0 else rate_max
     norm = float(np.linalg.norm(rates))
     return rates * (limit / norm) if norm > limit else rates
-

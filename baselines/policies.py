@@ -34,6 +34,7 @@ from .planning import Plan
 from .robot_model import Reading, RobotKnowledge, decode
 
 WARMUP_STEPS = 10  # camera frames fused before the first plan (0.5 s at 20 Hz)
+VELOCITY_SIGMA_TO_PLAN = 0.005  # m/s: plan only once the filter knows the target's velocity this well
 HOLD_BAND_DEG = (3.0, 1.0)  # §3.6 bounds on base attitude (deg) and rate (deg/s) error before the arm yields
 JOINT_RATE_MARGIN = 0.9  # plan joint rates within 90 % of the motors' speed limits
 JOINT_TIME_CONSTANT_S = 0.5  # joint rate loops: k_d = (joint inertia)/0.5 s
@@ -62,6 +63,9 @@ class Policy:
     def reset(self) -> None:
         """Forget the episode (call at every env reset)."""
 
+    def spawned(self, index: int) -> None:
+        """Called on the copy that serves batch row ``index`` (e.g. to give it its own random stream)."""
+
     def act(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
@@ -84,6 +88,7 @@ class Policy:
         while len(self._copies) < obs.shape[0]:
             clone = copy.deepcopy(self)
             clone._copies = []
+            clone.spawned(len(self._copies))
             clone.reset()
             self._copies.append(clone)
         starts = np.zeros(obs.shape[0], bool) if episode_start is None else np.asarray(episode_start, bool)
@@ -116,6 +121,9 @@ class RandomPolicy(Policy):
 
     def reset(self) -> None:
         pass  # the stream continues across episodes, like a vector env's sampler
+
+    def spawned(self, index: int) -> None:
+        self.rng = np.random.default_rng([self.seed, index])
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         return self.rng.uniform(-1.0, 1.0, 3)
@@ -179,14 +187,15 @@ class CapturePolicy(Policy):
         q = (r.base_attitude, r.joint_angles[0], r.joint_angles[1])
         mass = self.model.relative_mass_matrix(q)
         h_theta = mass[0, 1:]
-        if self.filter.updates < WARMUP_STEPS:
+        if self.filter.updates < WARMUP_STEPS or self.filter.velocity_sigma > VELOCITY_SIGMA_TO_PLAN:
             return self.control(r, mass, 0.0, np.zeros(2), hold=True)
 
         p, v = self.filter.position, self.filter.velocity
         case = self.classify(p, v, r.base_attitude)
-        self.plan.case = case
         if case == "D":
+            self.plan = Plan(case="D", replans=self.replans)  # no rendezvous, nothing planned
             return self.control(r, mass, 0.0, np.zeros(2), hold=True)  # nothing to reach: stay put, harm nothing
+        self.plan.case = case
 
         goal = self.attitude_goal(r, p, v)
         attitude_for_arm = goal if goal is not None else r.base_attitude
@@ -333,9 +342,7 @@ class CapturePolicy(Policy):
         tau_b = pd + ff_none + scale * (ff_full - ff_none)
         self._omega0_d_prev = omega0_d
         self._planned_attitude = attitude_d
-        return np.array(
-            [np.clip(tau_b / tau_max, -1.0, 1.0), *(tau_m / np.array(lim.joint_torque_max))]
-        )
+        return np.array([np.clip(tau_b / tau_max, -1.0, 1.0), *(tau_m / np.array(lim.joint_torque_max))])
 
 
 class CPCPolicy(CapturePolicy):
