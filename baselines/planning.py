@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import numpy as np
 
+from spacecapture_env.dynamics import FreeFloatingModel
 from spacecapture_env.kinematics import VirtualManipulator, line_chord, wrap_angle
 
 CHORD_POINTS = 100  # N of eq 29 (the paper's value)
@@ -18,8 +20,9 @@ RAMP_TIME_S = 2.0  # t_s of eqs 37, 38, 40
 T_LEFT_FLOOR_S = 2.0  # t_left never below this: the last approach becomes a 2 s-time-constant tracker
 SINGULARITY_BAND = 0.1  # |sin θ2| below which the damped reciprocal engages
 SINGULARITY_DAMPING = 0.05  # λ_s at sin θ2 = 0
-WHEEL_SAFETY_FACTOR = 1.5
-TIE_BAND = 0.001  # chord points within 2 % of the best dexterity count as tied  # eq 48: L_max = h_max / 1.5
+WHEEL_SAFETY_FACTOR = 1.5  # eq 48: L_max = h_max / 1.5
+TIE_BAND = 0.001  # chord points within 0.1 % of the best dexterity count as tied
+ADMISSIBLE_BLOCK = 8  # chord points tested at a time against an admissibility check
 
 
 @dataclasses.dataclass
@@ -67,6 +70,7 @@ def best_capture_configuration(
     n_points: int = CHORD_POINTS,
     earliest_s: float = 0.0,
     prefer: np.ndarray | None = None,
+    admissible: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, float, float, int] | None:
     """Θ_bst over the chord of the line with the CWS at ``base_attitude`` (eqs 29–34).
 
@@ -78,7 +82,9 @@ def best_capture_configuration(
     (where the chord crosses the circle of best reach) tie; among the points
     within ``TIE_BAND`` of the best D, the one closest in joint space to
     ``prefer`` (the previous Θ_bst, else the current Θ) is kept, so that
-    sensor noise cannot make the plan flip between them.  Returns (Θ_bst, p_bst, D, time to p_bst (s),
+    sensor noise cannot make the plan flip between them.  ``admissible(θ1, θ2,
+    s)`` may drop more points (the expert drops those whose arm would stand in
+    the target's way).  Returns (Θ_bst, p_bst, D, time to p_bst (s),
     N') or None when no chord point is feasible.
     """
     speed = float(np.linalg.norm(velocity))
@@ -102,6 +108,19 @@ def best_capture_configuration(
     if feasible == 0:
         return None
     dex = np.where(ok, vm.dexterity_batch(t2), -1.0)
+    if admissible is not None:
+        # Test the most dexterous points first, a few at a time: the check is costly, and the first
+        # admissible block nearly always holds the answer.
+        order = np.argsort(-dex)[:feasible]
+        keep = np.zeros(len(dex), bool)
+        for start in range(0, feasible, ADMISSIBLE_BLOCK):
+            block = order[start : start + ADMISSIBLE_BLOCK]
+            keep[block] = admissible(t1[block], t2[block], s_values[block])
+            if keep.any():
+                break
+        if not keep.any():
+            return None
+        dex = np.where(keep, dex, -1.0)
     i = int(np.argmax(dex))
     if prefer is not None:
         near_best = np.flatnonzero(dex >= (1.0 - TIE_BAND) * dex[i])
@@ -155,3 +174,53 @@ def limit_joint_rates(rates: np.ndarray, rate_max: float, h_theta: np.ndarray, m
     limit = min(rate_max, momentum_max / h_norm) if h_norm > 0 else rate_max
     norm = float(np.linalg.norm(rates))
     return rates * (limit / norm) if norm > limit else rates
+
+
+def arm_clears_path(
+    model: FreeFloatingModel,
+    base_attitude: float,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    capture_s: np.ndarray,
+    path_start: np.ndarray,
+    path_direction: np.ndarray,
+    clearance: float,
+    gripper_length: float,
+    sample_m: float = 0.05,
+) -> np.ndarray:
+    """Mask of capture configurations whose arm stays ``clearance`` (m) from the target's incoming path.
+
+    Our addition: a capture configuration whose link 1 or link 2 (less its gripper) lies across the
+    path the target travels *before* reaching the capture point would be hit first (the env ends such
+    an episode as a collision).  Candidate i captures at path parameter ``capture_s[i]`` (m from
+    ``path_start`` along the unit ``path_direction``); path samples within ``clearance + gripper_length``
+    of it are the gripper's business and not tested.
+    """
+    n = len(t1)
+    phi = np.stack([np.full(n, base_attitude), base_attitude + t1, base_attitude + t1 + t2], axis=1)  # n×3
+    ux, uy = np.cos(phi), np.sin(phi)
+    com = model.com_coeffs  # r_i = Σ_k C[i,k] u(φ_k)
+    p = model.params
+    link1 = np.stack([ux @ com[1], uy @ com[1]], axis=1)
+    link2 = np.stack([ux @ com[2], uy @ com[2]], axis=1)
+    joint1 = np.stack([ux @ com[0], uy @ com[0]], axis=1) + p.base_to_joint1 * np.stack([ux[:, 0], uy[:, 0]], axis=1)
+    joint2 = link1 + p.com_to_next[0] * np.stack([ux[:, 1], uy[:, 1]], axis=1)
+    wrist = link2 + (p.com_to_next[1] - gripper_length) * np.stack([ux[:, 2], uy[:, 2]], axis=1)
+    path_s = np.arange(0.0, max(float(capture_s.max()), 0.0) + sample_m, sample_m)
+    points = path_start[None, :] + path_direction[None, :] * path_s[:, None]  # K×2
+    tested = path_s[None, :] < (capture_s - clearance - gripper_length)[:, None]  # n×K
+    clear = np.ones(n, bool)
+    for a, b in ((joint1, joint2), (joint2, wrist)):
+        dist = _point_segment_distances(points, a, b)  # n×K
+        clear &= np.all((dist > clearance) | ~tested, axis=1)
+    return clear
+
+
+def _point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (n×K) from each of K points to each of n segments a[i]–b[i]."""
+    ab = b - a  # n×2
+    rel = points[None, :, :] - a[:, None, :]  # n×K×2
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    u = np.clip(np.einsum("ikj,ij->ik", rel, ab) / denom[:, None], 0.0, 1.0)
+    closest = a[:, None, :] + u[..., None] * ab[:, None, :]
+    return np.linalg.norm(points[None, :, :] - closest, axis=2)

@@ -42,6 +42,8 @@ BASE_TIME_CONSTANT_S = 2.0  # base rate loop: k_d0 = (locked base inertia)/2 s
 JOINT_KP = 5.0  # N·m/rad, eq 53's k_p: small, the loop is rate-driven (Θd is one period ahead)
 BASE_KP = 2.0  # N·m/rad, eq 53's k_p0
 MOTION_TIME_MARGIN = 1.5  # a chord point is feasible if the target reaches it after 1.5× the arm's travel time
+ARM_CLEARANCE_MARGIN_M = 0.05  # beyond target radius + link radius
+PATH_SAMPLE_M = 0.05  # spacing of the incoming-path samples tested against the arm
 HORIZON_S = 300.0  # how far ahead the predicted line is classified
 CLASSIFY_STEP_S = 1.0
 
@@ -351,12 +353,18 @@ class CPCPolicy(CapturePolicy):
     ``joint_limit_guard`` (default on) is our addition for joint limits, which the paper's eq 36 does
     not see: when its Cartesian line would drive the arm away from Θ_bst in joint space (the long way
     round, into a ±170° limit), the arm moves straight to Θ_bst in joint space instead.
+    ``avoid_arm_in_path`` (default on), also ours: chord points whose capture configuration puts
+    link 1 or link 2 across the target's incoming path are dropped (the target would hit the arm
+    first); if every point is dropped, the paper's choice stands.
     """
 
     name = "cpc"
 
-    def __init__(self, knowledge: RobotKnowledge, joint_limit_guard: bool = True) -> None:
+    def __init__(
+        self, knowledge: RobotKnowledge, joint_limit_guard: bool = True, avoid_arm_in_path: bool = True
+    ) -> None:
         self.joint_limit_guard = joint_limit_guard
+        self.avoid_arm_in_path = avoid_arm_in_path
         super().__init__(knowledge)
 
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
@@ -367,12 +375,26 @@ class CPCPolicy(CapturePolicy):
         elbow = 1.0 if r.joint_angles[1] >= 0 else -1.0
         args = (self.vm, attitude, p, v, elbow, lim.joint_angle_min, lim.joint_angle_max)
         prefer = self.plan.capture_configuration if self.plan.capture_configuration is not None else r.joint_angles
-        first = planning.best_capture_configuration(*args, prefer=prefer)
+        speed = float(np.linalg.norm(v))
+        direction = v / speed if speed > 0 else v
+        params = self.knowledge.params
+        clearance = self.knowledge.target_radius + params.link_radius + ARM_CLEARANCE_MARGIN_M
+
+        def clear_of_path(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
+            return planning.arm_clears_path(
+                self.model, attitude, t1, t2, s, p, direction, clearance, params.gripper_length, PATH_SAMPLE_M
+            )
+
+        admissible = clear_of_path if self.avoid_arm_in_path else None
+        first = planning.best_capture_configuration(*args, prefer=prefer, admissible=admissible)
+        if first is None and admissible is not None:
+            first = planning.best_capture_configuration(*args, prefer=prefer)  # nothing clear: best effort
+            admissible = None
         if first is None:
             return None
         # Keep only chord points the arm can reach in time (travel time with margin); if none, the best effort.
         earliest = self.earliest_capture_time(r, first[0], attitude)
-        timed = planning.best_capture_configuration(*args, earliest_s=earliest, prefer=prefer)
+        timed = planning.best_capture_configuration(*args, earliest_s=earliest, prefer=prefer, admissible=admissible)
         return timed if timed is not None else first
 
 

@@ -27,15 +27,18 @@ class RobotKnowledge:
     noise: SensorNoise
     decision_period: float  # s
     control_mode: str = "torque"
+    target_radius: float = 0.05  # m, the grapple fixture's size: a mission parameter, known in advance
 
     @classmethod
     def from_env(cls, env: object) -> RobotKnowledge:
         """Read the *configuration* of a SpaceCapture env (wrappers allowed) — no state."""
         base = getattr(env, "unwrapped", env)
-        for attr in ("robot_params", "limits", "noise", "decision_period", "control_mode"):
+        for attr in ("robot_params", "limits", "noise", "decision_period", "control_mode", "target_radius"):
             if not hasattr(base, attr):
                 raise ValueError(f"env has no {attr!r}: scripted policies need a SpaceCapture environment")
-        return cls(base.robot_params, base.limits, base.noise, base.decision_period, base.control_mode)
+        return cls(
+            base.robot_params, base.limits, base.noise, base.decision_period, base.control_mode, base.target_radius
+        )
 
     @property
     def vm(self) -> VirtualManipulator:

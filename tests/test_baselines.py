@@ -19,6 +19,7 @@ import spacecapture_env  # noqa: F401  (registers the ids)
 from baselines import POLICIES, RobotKnowledge, make_policy, planning
 from baselines.estimator import TargetKalmanFilter
 from baselines.policies import WARMUP_STEPS, CPCPolicy
+from spacecapture_env.dynamics import FreeFloatingModel
 from spacecapture_env.kinematics import VirtualManipulator
 from spacecapture_env.params import ActuatorLimits, RobotParams
 from spacecapture_env.target import TargetMotion
@@ -424,13 +425,15 @@ def test_robot_knowledge_reads_configuration_only():
     assert knowledge.noise == base.noise
     assert knowledge.decision_period == pytest.approx(0.1)
     assert knowledge.control_mode == "torque"
-    # Exactly these five configuration attributes suffice: nothing else (no state) is read.
+    assert knowledge.target_radius == base.target_radius
+    # Exactly these six configuration attributes suffice: nothing else (no state) is read.
     stub = types.SimpleNamespace(
         robot_params=base.robot_params,
         limits=base.limits,
         noise=base.noise,
         decision_period=0.05,
         control_mode="rate",
+        target_radius=0.05,
     )
     assert RobotKnowledge.from_env(stub).control_mode == "rate"
     CPCPolicy(RobotKnowledge.from_env(stub))
@@ -722,3 +725,22 @@ def test_cpc_predict_is_fast():
     assert len(times) == 500
     assert float(np.median(times)) < 5e-3
     env.close()
+
+
+def test_arm_clears_path_rejects_an_arm_lying_across_the_incoming_path():
+    """A link across the target's path before the capture point fails the check; one off the path passes."""
+    params = RobotParams()
+    model = FreeFloatingModel.from_params(params)
+    vm = VirtualManipulator.from_params(params)
+    # Arm stretched along +x from the base (θ0 = 0, Θ = 0): the links cover x ≈ 0.5 … 2.4 m at y ≈ 0.
+    t1, t2 = np.array([0.0]), np.array([0.0])
+    ee = vm.end_effector(0.0, (0.0, 0.0))
+    clearance = 0.05 + params.link_radius + 0.05
+    # Incoming along y = 0 from the far side of the base: it crosses both links before reaching the EE.
+    start, direction = np.array([-5.0, 0.0]), np.array([1.0, 0.0])
+    s_capture = np.array([ee[0] - start[0]])
+    assert not planning.arm_clears_path(model, 0.0, t1, t2, s_capture, start, direction, clearance, 0.15)[0]
+    # Incoming head-on toward the gripper from beyond the hand: the links are never on its way.
+    start, direction = np.array([5.0, ee[1]]), np.array([-1.0, 0.0])
+    s_capture = np.array([5.0 - ee[0]])
+    assert planning.arm_clears_path(model, 0.0, t1, t2, s_capture, start, direction, clearance, 0.15)[0]
