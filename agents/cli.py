@@ -287,6 +287,21 @@ def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentPar
     return 0
 
 
+# --------------------------------------------------------------------------- train
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``spacecapture train`` (defined in :mod:`agents.train`)."""
+    from .train import add_train_arguments as add
+
+    add(parser)
+
+
+def run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``spacecapture train``: train PPO, SAC or TD3 into a run directory, or ``--resume`` one."""
+    from .train import run_train_command
+
+    return run_train_command(args, parser)
+
+
 # --------------------------------------------------------------------------- entry point
 AddArguments = Callable[[argparse.ArgumentParser], None]
 Run = Callable[[argparse.Namespace, argparse.ArgumentParser], int]
@@ -301,6 +316,11 @@ SUBCOMMANDS: dict[str, tuple[str, AddArguments, Run]] = {
         "evaluate every policy on every env id with the fixed evaluation seeds and write the table",
         add_benchmark_arguments,
         run_benchmark_command,
+    ),
+    "train": (
+        "train PPO, SAC or TD3 on a SpaceCapture env into a run directory with checkpoints and evaluations",
+        add_train_arguments,
+        run_train,
     ),
 }
 

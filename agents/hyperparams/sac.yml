@@ -1,0 +1,37 @@
+# SAC hyper-parameters for spacecapture (rl-baselines3-zoo format: top-level keys are env ids or "default";
+# "default" is read first, the env's own section over it, then `spacecapture train --set KEY=VALUE`).
+# Allowed keys and their checks: agents/train.py (validate_hyperparams).  Unknown keys are errors.
+#
+# The env (spacecapture_env/env.py): 20 Hz decisions, Case A/B/C episodes of 3000 steps (150 s) that usually
+# end by capture after 45–80 s (900–1600 steps); dense potential-based progress reward plus +10 on capture.
+default:
+  n_envs: 1
+  policy: MlpPolicy
+  # No target velocity in the observation: 4 stacked frames (0.15 s) give the position trend but a noisy
+  # velocity (≈ 45 mm/s from the 5 mm camera noise, vs 30–80 mm/s target speeds); see ppo.yml.  Compare 8–16.
+  frame_stack: 4
+  # Normalize observations (mixed units), not rewards (keeps the capture bonus's weight); see ppo.yml.
+  normalize: {norm_obs: true, norm_reward: false}
+  buffer_size: 300000    # ≈ 100 episodes, 4 h of simulated time
+  batch_size: 256
+  learning_starts: 5000  # ≈ 2 episodes of random actions before the first update
+  learning_rate: 3.0e-4
+  # Horizon 200 steps = 10 s: bootstrapped critics learn faster and steadier with a shorter horizon; the
+  # potential-based progress reward carries the long-range signal toward capture.
+  gamma: 0.995
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  # Tuned automatically toward entropy −3 (−dim action), from α = 0.1 rather than SB3's 1.0: rewards here are
+  # small (the expert's mean is ≈ 0.006 per step: +10 over ~1600 steps on Case B), and α = 1 would make the
+  # entropy bonus outweigh them by ~100× for the first ~10⁴ steps that the α tuning needs.
+  ent_coef: auto_0.1
+  policy_kwargs:
+    net_arch: [256, 256]
+    activation_fn: relu
+  bc_epochs: 20
+  bc_batch_size: 256
+  bc_lr: 1.0e-3
+
+# The defaults above were chosen for Case B (the path misses the GWS and crosses the current CWS).
+SpaceCapture-CaseB-v0: {}

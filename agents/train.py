@@ -1,0 +1,1551 @@
+"""``spacecapture train``: PPO, SAC or TD3 (Stable-Baselines3) on a SpaceCapture env, with runs that survive a kill.
+
+    spacecapture train --algo {ppo,sac,td3} --env SpaceCapture-CaseB-v0 --timesteps N --seed S
+        [--n-envs K] [--hyperparams FILE] [--set KEY=VALUE ...] [--run-dir DIR] [--resume RUN_DIR]
+        [--eval-every STEPS] [--eval-episodes E] [--eval-seed B] [--checkpoint-every STEPS]
+        [--bc-demos [EPISODES]] [--vec {dummy,subproc}] [--env-kwargs JSON] [--device DEV]
+        [--torch-threads T] [--no-progress]
+
+Hyper-parameters
+----------------
+``agents/hyperparams/<algo>.yml`` (or ``--hyperparams FILE``), in
+rl-baselines3-zoo's format: top-level keys are env ids or ``default``; the
+``default`` section is read first, then the env's own section over it, then
+the ``--set KEY=VALUE`` overrides (values parsed by ``yaml.safe_load``; a
+dotted key such as ``policy_kwargs.net_arch=[64,64]`` reaches into a dict).
+Every section and every override is validated by :func:`validate_hyperparams`:
+an unknown key raises ``ValueError`` naming it and listing the allowed ones, a
+wrong type or range raises ``ValueError`` too.  Strings are never evaluated:
+``activation_fn`` is one of :data:`ACTIVATIONS`, schedules are ``lin_<x>``.
+
+Environments
+------------
+``make_vec_env`` (``DummyVecEnv``, or ``SubprocVecEnv`` with ``--vec
+subproc``) of :func:`agents.evaluate.make_env` (so ``--env-kwargs`` sets
+``max_episode_steps`` from ``time_limit_s`` as the evaluator does), env seeds
+``S + rank`` at the first reset, then ``VecFrameStack(frame_stack)`` when
+frame_stack > 1, then ``VecNormalize`` when ``normalize``.  The statistics are
+therefore of the whole stack (12·k values): SB3's off-policy algorithms store
+``VecNormalize.get_original_obs()`` in the replay buffer, which must have the
+stacked shape, and the evaluator's :class:`~agents.evaluate.SB3Policy` knows
+this order from the statistics' size.  Training env seeds, and the behaviour
+cloning seeds ``S·1000 + i``, must stay below
+:data:`~agents.evaluate.EVALUATION_SEED_BASE` (1 000 000).
+
+Run directory (default ``runs/<algo>-<env short name>-s<seed>-<YYYYmmdd-HHMMSS>``)
+----------------------------------------------------------------------------
+::
+
+    config.yml                 resolved hyper-parameters, run settings and every CLI argument
+    command.txt                the exact command line (one line per start: the first, then each --resume)
+    meta.json                  versions, git commit, machine, times, fps, behaviour cloning results, resumes
+    tb/<algo>_1/               TensorBoard event files (SB3's, plus eval/*; a resume appends to the same folder)
+    checkpoints/
+        step_<N>.zip           model after N env steps ...
+        step_<N>.json          ... its evaluator sidecar (algo, frame_stack, ...)
+        step_<N>_vecnormalize.pkl
+        step_<N>_replay_buffer.pkl   (SAC/TD3; only the latest is kept)
+        latest.json            pointer to the newest complete checkpoint, written last
+    eval_log.csv, eval_log.json    periodic deterministic evaluations on fixed evaluation seeds
+    model.zip, model.json, model_vecnormalize.pkl   the final model: ``spacecapture evaluate --policy RUN/model.zip``
+
+Every file is written to a temporary file and renamed
+(:func:`spacecapture_env.io.atomic_write_bytes`), and ``latest.json`` only
+after the files it names, so a run killed at any moment leaves the previous
+complete checkpoint loadable.  A checkpoint is also written at step 0 (after
+behaviour cloning), so there is always one.
+
+Evaluation during training
+--------------------------
+Every ``--eval-every`` steps (default 10 % of the run; 0: never) the
+in-memory model is wrapped in the evaluator's :class:`~agents.evaluate.SB3Policy`
+with a *copy* of the current normalization statistics and run through
+:func:`agents.evaluate.run_episode` / :func:`agents.evaluate.summarize` on the
+fixed seeds :func:`agents.evaluate.evaluation_seeds` (``--eval-episodes``,
+``--eval-seed``) — the code :func:`agents.evaluate.evaluate` runs, on a fresh
+env, deterministically.  The default seed block is 1: the benchmark reports
+block 0, and a learning curve read to pick checkpoints should not be drawn on
+the reported test episodes.
+
+Resuming
+--------
+``--resume RUN_DIR`` takes every setting from ``RUN_DIR/config.yml``, loads
+``checkpoints/latest.json``'s model, statistics and (SAC/TD3) replay buffer,
+and continues with ``reset_num_timesteps=False`` to the original total.  Rows
+of ``eval_log`` after the checkpoint (from the lost part of the run) are
+dropped, so the log stays that of the model's own history.  The k-th resume
+seeds its envs with ``S + k·n_envs + rank`` (wrapped below 1 000 000), so it
+does not replay the episodes the run began with.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import datetime
+import difflib
+import functools
+import io
+import json
+import math
+import os
+import pickle
+import platform
+import re
+import shlex
+import subprocess
+import sys
+import time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from spacecapture_env.io import atomic_write_bytes, atomic_write_text
+
+from .evaluate import EVALUATION_SEED_BASE, SEED_BLOCK
+
+ALGOS = ("ppo", "sac", "td3")
+OFF_POLICY = ("sac", "td3")
+DEFAULT_ENV = "SpaceCapture-CaseB-v0"
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+DEFAULT_SECTION = "default"
+ACTIVATIONS = ("tanh", "relu", "elu")  # activation_fn strings; mapped to torch.nn classes, never evaluated
+POLICIES = ("MlpPolicy",)
+VEC_KINDS = ("dummy", "subproc")
+DEFAULT_EVAL_EPISODES = 5
+DEFAULT_EVAL_SEED = 1  # evaluation seed block of the learning curve (the benchmark reports block 0)
+DEFAULT_BC_DEMOS = 20  # episodes for a bare --bc-demos: the expert ends most at capture, ~1600 decisions each
+DEFAULT_FRACTION = 0.1  # --eval-every and --checkpoint-every default to 10 % of the run
+EVAL_LOG_COLUMNS = (
+    "timesteps",
+    "time",
+    "episodes",
+    "success_rate",
+    "mean_return",
+    "mean_time_to_capture_s",
+    "mean_final_capture_error_m",
+    "collisions",
+    "eval_wall_s",
+)
+SCHEDULE_PATTERN = re.compile(r"^lin_([0-9.eE+-]+)$")
+
+
+# =========================================================================== hyper-parameters
+def _where(where: str, key: str) -> str:
+    return f"{where}: {key!r}"
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _int(lo: int | None = None, hi: int | None = None, also: tuple[int, ...] = ()) -> Callable[[str, str, Any], int]:
+    def check(where: str, key: str, value: Any) -> int:
+        if _is_int(value) and (int(value) in also or ((lo is None or value >= lo) and (hi is None or value <= hi))):
+            return int(value)
+        bounds = f"≥ {lo}" if hi is None else f"in [{lo}, {hi}]"
+        extra = f" (or {', '.join(map(str, also))})" if also else ""
+        raise ValueError(f"{_where(where, key)} must be an int {bounds}{extra}, got {value!r}")
+
+    return check
+
+
+def _to_float(value: Any) -> float | None:
+    # YAML 1.1 (PyYAML) reads "3e-4" as a string: numeric strings are accepted for float fields.
+    if isinstance(value, (bool, np.bool_)):
+        return None
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None
+
+
+def _float(
+    lo: float | None = None, hi: float | None = None, lo_open: bool = False, hi_open: bool = False
+) -> Callable[[str, str, Any], float]:
+    def check(where: str, key: str, value: Any) -> float:
+        x = _to_float(value)
+        ok = x is not None and math.isfinite(x)
+        if ok and lo is not None:
+            ok = x > lo if lo_open else x >= lo
+        if ok and hi is not None:
+            ok = x < hi if hi_open else x <= hi
+        if not ok:
+            parts = []
+            if lo is not None:
+                parts.append(f"{'>' if lo_open else '≥'} {lo:g}")
+            if hi is not None:
+                parts.append(f"{'<' if hi_open else '≤'} {hi:g}")
+            bounds = (" " + " and ".join(parts)) if parts else ""
+            raise ValueError(f"{_where(where, key)} must be a finite number{bounds}, got {value!r}")
+        return float(x)  # type: ignore[arg-type]
+
+    return check
+
+
+def _bool(where: str, key: str, value: Any) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise ValueError(f"{_where(where, key)} must be true or false, got {value!r}")
+
+
+def _choice(*options: str) -> Callable[[str, str, Any], str]:
+    def check(where: str, key: str, value: Any) -> str:
+        if isinstance(value, str) and value in options:
+            return value
+        raise ValueError(f"{_where(where, key)} must be one of {list(options)}, got {value!r}")
+
+    return check
+
+
+def _schedule(where: str, key: str, value: Any) -> float | str:
+    """A positive number, or ``lin_<x>``: linear decay from x to 0 over the run (rl-zoo's notation)."""
+    if isinstance(value, str):
+        match = SCHEDULE_PATTERN.match(value.strip())
+        if match:
+            x = _to_float(match.group(1))
+            if x is not None and math.isfinite(x) and x > 0:
+                return f"lin_{x:g}"
+    x = _to_float(value)
+    if x is not None and math.isfinite(x) and x > 0:
+        return x
+    raise ValueError(f"{_where(where, key)} must be a number > 0 or 'lin_<number>' (linear decay), got {value!r}")
+
+
+def _optional(check: Callable[[str, str, Any], Any]) -> Callable[[str, str, Any], Any]:
+    def inner(where: str, key: str, value: Any) -> Any:
+        return None if value is None else check(where, key, value)
+
+    return inner
+
+
+def _sac_ent_coef(where: str, key: str, value: Any) -> float | str:
+    if isinstance(value, str) and (value == "auto" or value.startswith("auto_")):
+        if value == "auto":
+            return value
+        x = _to_float(value[5:])
+        if x is not None and math.isfinite(x) and x > 0:
+            return value
+    x = _to_float(value)
+    if x is not None and math.isfinite(x) and x >= 0:
+        return x
+    raise ValueError(f"{_where(where, key)} must be a number ≥ 0, 'auto' or 'auto_<initial value>', got {value!r}")
+
+
+def _target_entropy(where: str, key: str, value: Any) -> float | str:
+    if value == "auto":
+        return value
+    return _float()(where, key, value)
+
+
+def _train_freq(where: str, key: str, value: Any) -> int | list[Any]:
+    if _is_int(value) and value >= 1:
+        return int(value)
+    if (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and _is_int(value[0])
+        and value[0] >= 1
+        and value[1] in ("step", "episode")
+    ):
+        return [int(value[0]), value[1]]
+    raise ValueError(f"{_where(where, key)} must be an int ≥ 1 or [int ≥ 1, 'step' | 'episode'], got {value!r}")
+
+
+def _layers(where: str, key: str, value: Any) -> list[int]:
+    if isinstance(value, (list, tuple)) and all(_is_int(v) and v >= 1 for v in value):
+        return [int(v) for v in value]
+    raise ValueError(f"{_where(where, key)} must be a list of layer widths (ints ≥ 1), got {value!r}")
+
+
+def _net_arch(heads: tuple[str, ...]) -> Callable[[str, str, Any], Any]:
+    def check(where: str, key: str, value: Any) -> Any:
+        if isinstance(value, Mapping):
+            _reject_unknown(value, heads, f"{where}: {key}")
+            return {head: _layers(where, f"{key}.{head}", layers) for head, layers in value.items()}
+        return _layers(where, key, value)
+
+    return check
+
+
+def _mapping(schema: Mapping[str, Callable[[str, str, Any], Any]]) -> Callable[[str, str, Any], dict[str, Any]]:
+    def check(where: str, key: str, value: Any) -> dict[str, Any]:
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{_where(where, key)} must be a mapping with keys among {sorted(schema)}, got {value!r}")
+        _reject_unknown(value, schema, f"{where}: {key}")
+        return {k: schema[k](where, f"{key}.{k}", v) for k, v in value.items()}
+
+    return check
+
+
+NORMALIZE_SCHEMA = {
+    "norm_obs": _bool,
+    "norm_reward": _bool,
+    "clip_obs": _float(0.0, lo_open=True),
+    "clip_reward": _float(0.0, lo_open=True),
+    "epsilon": _float(0.0, lo_open=True),
+}
+
+
+def _normalize(where: str, key: str, value: Any) -> bool | dict[str, Any]:
+    """``true`` (VecNormalize's defaults: observations *and* rewards, as in rl-zoo), ``false``, or its kwargs."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    return _mapping(NORMALIZE_SCHEMA)(where, key, value)
+
+
+def _policy_kwargs_schema(algo: str) -> dict[str, Callable[[str, str, Any], Any]]:
+    schema: dict[str, Callable[[str, str, Any], Any]] = {
+        "net_arch": _net_arch(("pi", "vf") if algo == "ppo" else ("pi", "qf")),
+        "activation_fn": _choice(*ACTIVATIONS),
+    }
+    if algo in ("ppo", "sac"):
+        schema["log_std_init"] = _float(-20.0, 2.0)
+    if algo == "ppo":
+        schema["ortho_init"] = _bool
+    else:
+        schema["n_critics"] = _int(1)
+        schema["share_features_extractor"] = _bool
+    return schema
+
+
+COMMON_SCHEMA: dict[str, Callable[[str, str, Any], Any]] = {
+    "n_envs": _int(1, 256),
+    "policy": _choice(*POLICIES),
+    "frame_stack": _int(1, 64),
+    "normalize": _normalize,
+    "learning_rate": _schedule,
+    "batch_size": _int(2),
+    "gamma": _float(0.0, 1.0, lo_open=True),
+    # behaviour cloning (used with --bc-demos only)
+    "bc_epochs": _int(1),
+    "bc_batch_size": _int(1),
+    "bc_lr": _float(0.0, lo_open=True),
+}
+ALGO_SCHEMAS: dict[str, dict[str, Callable[[str, str, Any], Any]]] = {
+    "ppo": {
+        "n_steps": _int(1),
+        "gae_lambda": _float(0.0, 1.0),
+        "ent_coef": _float(0.0),
+        "clip_range": _schedule,
+        "clip_range_vf": _optional(_schedule),
+        "n_epochs": _int(1),
+        "vf_coef": _float(0.0),
+        "max_grad_norm": _float(0.0, lo_open=True),
+        "target_kl": _optional(_float(0.0, lo_open=True)),
+        "normalize_advantage": _bool,
+        "use_sde": _bool,
+        "sde_sample_freq": _int(1, also=(-1,)),
+    },
+    "sac": {
+        "buffer_size": _int(1),
+        "learning_starts": _int(0),
+        "train_freq": _train_freq,
+        "gradient_steps": _int(1, also=(-1,)),
+        "tau": _float(0.0, 1.0, lo_open=True),
+        "ent_coef": _sac_ent_coef,
+        "target_update_interval": _int(1),
+        "target_entropy": _target_entropy,
+        "use_sde": _bool,
+        "sde_sample_freq": _int(1, also=(-1,)),
+    },
+    "td3": {
+        "buffer_size": _int(1),
+        "learning_starts": _int(0),
+        "train_freq": _train_freq,
+        "gradient_steps": _int(1, also=(-1,)),
+        "tau": _float(0.0, 1.0, lo_open=True),
+        "policy_delay": _int(1),
+        "target_policy_noise": _float(0.0),
+        "target_noise_clip": _float(0.0),
+        "noise_std": _float(0.0),  # σ of the Gaussian exploration noise (NormalActionNoise), action units
+    },
+}
+# Keys that configure the run, not the SB3 constructor.
+RUN_KEYS = ("n_envs", "policy", "frame_stack", "normalize", "noise_std", "bc_epochs", "bc_batch_size", "bc_lr")
+RUN_DEFAULTS: dict[str, Any] = {
+    "n_envs": 1,
+    "policy": "MlpPolicy",
+    "frame_stack": 1,
+    "normalize": False,
+    "bc_epochs": 10,
+    "bc_batch_size": 256,
+    "bc_lr": 1e-3,
+}
+
+
+def hyperparameter_schema(algo: str) -> dict[str, Callable[[str, str, Any], Any]]:
+    """Allowed top-level hyper-parameters of ``algo`` and their validators."""
+    _check_algo(algo)
+    schema = dict(COMMON_SCHEMA)
+    schema.update(ALGO_SCHEMAS[algo])
+    schema["policy_kwargs"] = _mapping(_policy_kwargs_schema(algo))
+    return schema
+
+
+def _check_algo(algo: Any) -> None:
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
+
+
+def _reject_unknown(mapping: Mapping[str, Any], allowed: Any, where: str) -> None:
+    for key in mapping:
+        if not isinstance(key, str) or key not in allowed:
+            close = difflib.get_close_matches(str(key), [str(a) for a in allowed], n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"{where}: unknown key {key!r}{hint}; allowed: {sorted(allowed)}")
+
+
+def validate_hyperparams(params: Mapping[str, Any], algo: str, where: str = "hyper-parameters") -> dict[str, Any]:
+    """``params`` checked against ``algo``'s schema, with numbers normalized; raises ``ValueError`` naming the key.
+
+    Also checks what only a combination can break: PPO's ``batch_size`` must
+    not exceed ``n_steps × n_envs`` (one rollout), and a rollout must hold at
+    least 2 steps.
+    """
+    schema = hyperparameter_schema(algo)
+    if not isinstance(params, Mapping):
+        raise ValueError(f"{where} must be a mapping of hyper-parameters, got {type(params).__name__}")
+    _reject_unknown(params, schema, where)
+    out = {key: schema[key](where, key, value) for key, value in params.items()}
+    if algo == "ppo":
+        n_steps = out.get("n_steps", 2048)
+        n_envs = out.get("n_envs", 1)
+        batch = out.get("batch_size", 64)
+        if n_steps * n_envs < 2:
+            raise ValueError(f"{where}: 'n_steps' × 'n_envs' must be ≥ 2, got {n_steps} × {n_envs}")
+        if batch > n_steps * n_envs:
+            raise ValueError(
+                f"{where}: 'batch_size' {batch} exceeds one rollout, 'n_steps' × 'n_envs' = {n_steps * n_envs}"
+            )
+    return out
+
+
+def _registered_ids() -> list[str]:
+    import gymnasium as gym
+
+    return sorted(gym.envs.registry)
+
+
+def default_hyperparams_path(algo: str) -> Path:
+    """``agents/hyperparams/<algo>.yml``."""
+    _check_algo(algo)
+    return HYPERPARAMS_DIR / f"{algo}.yml"
+
+
+def load_hyperparams(path: str | os.PathLike, algo: str, env_id: str) -> dict[str, Any]:
+    """The hyper-parameters of ``env_id`` in the YAML file ``path``: ``default`` then the env's section over it.
+
+    Every section is validated (a typo anywhere in the file is an error, not
+    only in the section used); top-level keys must be ``default`` or a
+    registered gymnasium id.  Raises ``ValueError`` naming the file and key.
+    """
+    import yaml
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"hyper-parameter file {str(path)!r} cannot be read ({exc.strerror})") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"hyper-parameter file {str(path)!r} is not valid YAML ({exc})") from exc
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise ValueError(f"hyper-parameter file {str(path)!r} must map env ids (or 'default') to hyper-parameters")
+    known = set(_registered_ids())
+    sections: dict[str, dict[str, Any]] = {}
+    for key, section in data.items():
+        if key != DEFAULT_SECTION and key not in known:
+            close = difflib.get_close_matches(str(key), sorted(known), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(
+                f"hyper-parameter file {str(path)!r}: top-level key {key!r} is neither {DEFAULT_SECTION!r} "
+                f"nor a registered env id{hint}"
+            )
+        sections[key] = validate_hyperparams(section or {}, algo, f"{path.name} [{key}]")
+    merged = dict(sections.get(DEFAULT_SECTION, {}))
+    merged.update(sections.get(env_id, {}))
+    return validate_hyperparams(merged, algo, f"{path.name} [{DEFAULT_SECTION} + {env_id}]")
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``["key=value", ...]`` as {key: yaml.safe_load(value)}; ``ValueError`` on a missing ``=`` or bad YAML."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = str(item).partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--set expects KEY=VALUE (e.g. learning_rate=1.0e-4), got {item!r}")
+        try:
+            out[key] = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"--set {key}: the value {text!r} is not valid YAML ({exc})") from exc
+    return out
+
+
+def apply_overrides(params: Mapping[str, Any], overrides: Mapping[str, Any], algo: str) -> dict[str, Any]:
+    """``params`` with ``overrides`` (dotted keys reach into dicts), validated like the file."""
+    out = copy.deepcopy(dict(params))
+    for key, value in overrides.items():
+        parts = key.split(".")
+        if len(parts) == 1:
+            out[key] = value
+            continue
+        node = out
+        for part in parts[:-1]:
+            child = node.get(part)
+            if isinstance(child, bool) and part == "normalize":
+                child = {} if child else {"norm_obs": False, "norm_reward": False}
+            if child is None:
+                child = {}
+            if not isinstance(child, dict):
+                raise ValueError(f"--set {key}: {part!r} is {child!r}, not a mapping")
+            node[part] = child
+            node = child
+        node[parts[-1]] = value
+    return validate_hyperparams(out, algo, "hyper-parameters after --set")
+
+
+# --------------------------------------------------------------------------- to SB3 objects
+def _schedule_value(value: float | str) -> Any:
+    if isinstance(value, str):
+        from stable_baselines3.common.utils import LinearSchedule
+
+        start = float(SCHEDULE_PATTERN.match(value).group(1))  # type: ignore[union-attr]
+        return LinearSchedule(start, 0.0, 1.0)  # progress_remaining 1 → start, 0 → 0
+    return float(value)
+
+
+def model_kwargs(params: Mapping[str, Any], algo: str, action_dim: int) -> dict[str, Any]:
+    """SB3 constructor keyword arguments from validated hyper-parameters (run keys removed, strings mapped)."""
+    import torch.nn as nn
+
+    kwargs = {k: copy.deepcopy(v) for k, v in params.items() if k not in RUN_KEYS}
+    if "learning_rate" in kwargs:
+        kwargs["learning_rate"] = _schedule_value(kwargs["learning_rate"])
+    for key in ("clip_range", "clip_range_vf"):
+        if kwargs.get(key) is not None:
+            kwargs[key] = _schedule_value(kwargs[key])
+    if isinstance(kwargs.get("train_freq"), list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    policy_kwargs = dict(kwargs.get("policy_kwargs") or {})
+    if "activation_fn" in policy_kwargs:
+        policy_kwargs["activation_fn"] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}[
+            policy_kwargs["activation_fn"]
+        ]
+    kwargs["policy_kwargs"] = policy_kwargs
+    if algo == "td3":
+        sigma = float(params.get("noise_std", 0.1))
+        if sigma > 0:
+            from stable_baselines3.common.noise import NormalActionNoise
+
+            kwargs["action_noise"] = NormalActionNoise(np.zeros(action_dim), sigma * np.ones(action_dim))
+    return kwargs
+
+
+def normalize_kwargs(value: bool | Mapping[str, Any], gamma: float) -> dict[str, Any] | None:
+    """``VecNormalize`` kwargs for the ``normalize`` hyper-parameter, or None for no normalization."""
+    if value is False:
+        return None
+    kwargs: dict[str, Any] = {} if value is True else dict(value)  # type: ignore[arg-type]
+    kwargs.setdefault("gamma", gamma)  # only used by reward normalization: the discounted return's scale
+    return kwargs
+
+
+def _algo_class(algo: str) -> Any:
+    from stable_baselines3 import PPO, SAC, TD3
+
+    return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+
+
+# =========================================================================== environments and seeds
+def check_training_seed(seed: Any, n_envs: int = 1) -> int:
+    """``seed`` if env seeds ``seed .. seed + n_envs − 1`` are all below 1 000 000 (the evaluation seeds)."""
+    if not _is_int(seed) or seed < 0:
+        raise ValueError(f"--seed must be an int ≥ 0, got {seed!r}")
+    if seed + n_envs - 1 >= EVALUATION_SEED_BASE:
+        raise ValueError(
+            f"--seed {seed}: training env seeds seed + rank (rank < n_envs = {n_envs}) must stay below "
+            f"{EVALUATION_SEED_BASE}, where the evaluation seeds begin (agents.evaluate.EVALUATION_SEED_BASE)"
+        )
+    return int(seed)
+
+
+def resume_seed(seed: int, resumes: int, n_envs: int) -> int:
+    """Env seed base of the ``resumes``-th resume: ``seed + resumes·n_envs``, wrapped below 1 000 000 − n_envs."""
+    return (int(seed) + int(resumes) * int(n_envs)) % (EVALUATION_SEED_BASE - int(n_envs) + 1)
+
+
+def make_training_env(
+    env_id: str,
+    env_kwargs: Mapping[str, Any] | None,
+    n_envs: int,
+    seed: int,
+    frame_stack: int,
+    normalize: Mapping[str, Any] | None,
+    vec: str = "dummy",
+) -> tuple[Any, Any]:
+    """(vec env to train on, its ``VecNormalize`` or None): make_vec_env → VecFrameStack → VecNormalize."""
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecFrameStack, VecNormalize
+
+    from .evaluate import make_env
+
+    check_training_seed(seed, n_envs)
+    if vec not in VEC_KINDS:
+        raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {vec!r}")
+    factory = functools.partial(make_env, env_id, dict(env_kwargs) if env_kwargs else None)
+    venv = make_vec_env(
+        factory,
+        n_envs=n_envs,
+        seed=seed,
+        vec_env_cls=SubprocVecEnv if vec == "subproc" else DummyVecEnv,
+        monitor_kwargs={"info_keywords": ("is_success",)},
+    )
+    if frame_stack > 1:
+        venv = VecFrameStack(venv, n_stack=frame_stack)
+    vecnorm = None
+    if normalize is not None:
+        vecnorm = VecNormalize(venv, training=True, **normalize)
+        venv = vecnorm
+    return venv, vecnorm
+
+
+# =========================================================================== evaluation during training
+def evaluate_model(
+    model: Any,
+    algo: str,
+    frame_stack: int,
+    vecnorm: Any,
+    env_id: str,
+    env_kwargs: Mapping[str, Any] | None,
+    episodes: int,
+    seed: int,
+) -> dict[str, Any]:
+    """Evaluate the in-memory ``model`` as :func:`agents.evaluate.evaluate` evaluates a saved one.
+
+    The model is served by :class:`agents.evaluate.SB3Policy` with copies of
+    ``vecnorm``'s observation statistics (evaluation never updates them) and
+    ``frame_stack``, on a fresh env, episodes on the seeds
+    ``evaluation_seeds(episodes, seed)``, deterministically.  Returns
+    ``{"seeds", "per_episode", "aggregate"}`` (aggregate as in the report).
+    """
+    from .evaluate import SB3Policy, evaluation_seeds, make_env, run_episode, summarize
+
+    seeds = evaluation_seeds(episodes, seed)
+    stats: dict[str, Any] = {}
+    if vecnorm is not None and vecnorm.norm_obs:
+        stats = {
+            "obs_mean": np.array(vecnorm.obs_rms.mean, copy=True),
+            "obs_var": np.array(vecnorm.obs_rms.var, copy=True),
+            "clip_obs": vecnorm.clip_obs,
+            "epsilon": vecnorm.epsilon,
+        }
+    policy = SB3Policy(model, algo, frame_stack=frame_stack, source="<in-memory>", **stats)
+    env = make_env(env_id, env_kwargs)
+    try:
+        per_episode = [run_episode(env, policy, s).metrics() for s in seeds]
+    finally:
+        env.close()
+    return {"seeds": seeds, "per_episode": per_episode, "aggregate": summarize(per_episode)}
+
+
+def eval_row(timesteps: int, result: Mapping[str, Any], wall_s: float) -> dict[str, Any]:
+    """One ``eval_log`` row (units: s, m) from :func:`evaluate_model`'s result."""
+    agg = result["aggregate"]
+    return {
+        "timesteps": int(timesteps),
+        "time": _now(),
+        "episodes": len(result["per_episode"]),
+        "success_rate": agg["success_rate"]["mean"],
+        "mean_return": agg["episode_return"]["mean"],
+        "mean_time_to_capture_s": agg["time_to_capture"]["mean"],
+        "mean_final_capture_error_m": agg["final_capture_error"]["mean"],
+        "collisions": agg["termination_reasons"].get("collision", 0),
+        "eval_wall_s": round(wall_s, 2),
+    }
+
+
+# =========================================================================== run directory
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def env_short_name(env_id: str) -> str:
+    """``SpaceCapture-CaseB-v0`` → ``CaseB`` (for run directory names)."""
+    name = re.sub(r"-v\d+$", "", re.sub(r"^SpaceCapture-?", "", env_id))
+    name = re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
+    return name or "SpaceCapture"
+
+
+def default_run_dir(algo: str, env_id: str, seed: int, root: str | os.PathLike = "runs") -> Path:
+    """``runs/<algo>-<env short name>-s<seed>-<YYYYmmdd-HHMMSS>`` (a ``-2``, ``-3`` … suffix if taken)."""
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = Path(root) / f"{algo}-{env_short_name(env_id)}-s{seed}-{stamp}"
+    path, n = base, 1
+    while path.exists():
+        n += 1
+        path = base.with_name(f"{base.name}-{n}")
+    return path
+
+
+def git_state(folder: str | os.PathLike | None = None) -> tuple[str | None, bool | None]:
+    """(commit of ``git rev-parse HEAD``, whether tracked files differ from it) or (None, None) without git."""
+    cwd = Path(folder) if folder is not None else Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=10, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None, None
+    return (commit or None), bool(dirty)
+
+
+def run_metadata() -> dict[str, Any]:
+    """Versions (package, python, torch, SB3, gymnasium, numpy), git commit, machine and start time."""
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    import spacecapture_env
+
+    commit, dirty = git_state()
+    return {
+        "package": "spacecapture",
+        "version": spacecapture_env.__version__,
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "python": platform.python_version(),
+        "torch": torch.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+        "machine": {
+            "platform": platform.platform(),
+            "processor": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count(),
+            "hostname": platform.node(),
+        },
+        "start_time": _now(),
+    }
+
+
+def _yaml_text(data: Any) -> str:
+    import yaml
+
+    class PlainDumper(yaml.SafeDumper):
+        def ignore_aliases(self, data: Any) -> bool:  # no &id001 anchors: the file is read by people too
+            return True
+
+    return yaml.dump(data, Dumper=PlainDumper, sort_keys=False, allow_unicode=True)
+
+
+def _json_text(data: Any) -> str:
+    from .evaluate import to_jsonable
+
+    return json.dumps(to_jsonable(data), indent=2, allow_nan=False) + "\n"
+
+
+def _model_bytes(model: Any) -> bytes:
+    # SB3's save(path) writes the file in place; saving into memory lets atomic_write_bytes rename it whole.
+    buffer = io.BytesIO()
+    model.save(buffer)
+    return buffer.getvalue()
+
+
+def write_model(model: Any, vecnorm: Any, zip_path: Path, sidecar: Mapping[str, Any]) -> dict[str, str | None]:
+    """Write ``<zip>``, ``<zip>_vecnormalize.pkl`` (if normalizing) and the ``<zip>.json`` sidecar, each atomically.
+
+    Returns the file names written ({"model", "vecnormalize", "sidecar"}).
+    """
+    from .evaluate import sidecar_paths
+
+    json_path, norm_path = sidecar_paths(zip_path)
+    atomic_write_bytes(zip_path, _model_bytes(model))
+    norm_name = None
+    if vecnorm is not None:
+        # VecNormalize pickles without its venv (its __getstate__), as VecNormalize.save does.
+        atomic_write_bytes(norm_path, pickle.dumps(vecnorm, protocol=pickle.HIGHEST_PROTOCOL))
+        norm_name = norm_path.name
+    elif norm_path.exists():
+        norm_path.unlink()  # a stale one would be applied by the evaluator
+    atomic_write_text(json_path, _json_text(dict(sidecar)))
+    return {"model": zip_path.name, "vecnormalize": norm_name, "sidecar": json_path.name}
+
+
+@dataclasses.dataclass
+class TrainOptions:
+    """Everything ``spacecapture train`` needs to start a run (the CLI's arguments, resolved)."""
+
+    algo: str
+    timesteps: int  # env steps in all (over every env)
+    env_id: str = DEFAULT_ENV
+    seed: int = 0
+    n_envs: int | None = None  # None: the hyper-parameters' n_envs
+    hyperparams: str | None = None  # YAML file; None: agents/hyperparams/<algo>.yml
+    overrides: list[str] = dataclasses.field(default_factory=list)  # --set KEY=VALUE items
+    run_dir: str | None = None
+    eval_every: int | None = None  # env steps; None: 10 % of timesteps; 0: no evaluation
+    eval_episodes: int = DEFAULT_EVAL_EPISODES
+    eval_seed: int = DEFAULT_EVAL_SEED
+    checkpoint_every: int | None = None  # env steps; None: 10 % of timesteps
+    bc_demos: int = 0  # expert episodes for behaviour cloning; 0: none
+    vec: str = "dummy"
+    env_kwargs: dict[str, Any] | None = None
+    device: str = "cpu"
+    torch_threads: int = 1
+    progress: bool = True
+    command: list[str] | None = None
+    cli_args: dict[str, Any] | None = None
+
+
+def prepare_training(options: TrainOptions) -> dict[str, Any]:
+    """Validate ``options`` and resolve them into the run's ``config.yml`` content; nothing is written.
+
+    Raises ``ValueError`` naming the first bad option or hyper-parameter.
+    """
+    from .evaluate import make_env, validate_arguments
+
+    _check_algo(options.algo)
+    if not _is_int(options.timesteps) or options.timesteps < 1:
+        raise ValueError(f"--timesteps must be an int ≥ 1, got {options.timesteps!r}")
+    validate_arguments(options.env_id, "zero", 1, 0, options.env_kwargs)
+    make_env(options.env_id, options.env_kwargs).close()  # bad env kwargs fail now, not in a worker
+    path = Path(options.hyperparams) if options.hyperparams else default_hyperparams_path(options.algo)
+    params = load_hyperparams(path, options.algo, options.env_id)
+    overrides = parse_overrides(options.overrides)
+    if options.n_envs is not None:
+        overrides["n_envs"] = options.n_envs
+    params = apply_overrides(params, overrides, options.algo)
+    resolved = {**RUN_DEFAULTS, **params}
+    n_envs = resolved["n_envs"]
+    check_training_seed(options.seed, n_envs)
+    if options.bc_demos:
+        from .bc import demonstration_seeds
+
+        demonstration_seeds(options.bc_demos, options.seed)
+    if options.eval_every is not None and (not _is_int(options.eval_every) or options.eval_every < 0):
+        raise ValueError(f"--eval-every must be an int ≥ 0 (env steps; 0: none), got {options.eval_every!r}")
+    if not _is_int(options.eval_episodes) or not 1 <= options.eval_episodes <= SEED_BLOCK:
+        raise ValueError(f"--eval-episodes must be an int in [1, {SEED_BLOCK}], got {options.eval_episodes!r}")
+    if not _is_int(options.eval_seed) or options.eval_seed < 0:
+        raise ValueError(f"--eval-seed must be an int ≥ 0, got {options.eval_seed!r}")
+    if options.checkpoint_every is not None and (not _is_int(options.checkpoint_every) or options.checkpoint_every < 1):
+        raise ValueError(f"--checkpoint-every must be an int ≥ 1 (env steps), got {options.checkpoint_every!r}")
+    if options.vec not in VEC_KINDS:
+        raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {options.vec!r}")
+    if not _is_int(options.torch_threads) or options.torch_threads < 1:
+        raise ValueError(f"--torch-threads must be an int ≥ 1, got {options.torch_threads!r}")
+    default_step = max(1, round(DEFAULT_FRACTION * options.timesteps))
+    run_dir = Path(options.run_dir) if options.run_dir else default_run_dir(options.algo, options.env_id, options.seed)
+    if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
+        raise ValueError(f"--run-dir {str(run_dir)!r} exists and is not empty (continue it with --resume)")
+    return {
+        "algo": options.algo,
+        "env_id": options.env_id,
+        "env_kwargs": options.env_kwargs,
+        "total_timesteps": int(options.timesteps),
+        "seed": int(options.seed),
+        "hyperparams_file": str(path),
+        "overrides": list(options.overrides),
+        "hyperparams": resolved,
+        "eval_every": default_step if options.eval_every is None else int(options.eval_every),
+        "eval_episodes": int(options.eval_episodes),
+        "eval_seed": int(options.eval_seed),
+        "checkpoint_every": default_step if options.checkpoint_every is None else int(options.checkpoint_every),
+        "bc_demos": int(options.bc_demos),
+        "vec": options.vec,
+        "device": options.device,
+        "torch_threads": int(options.torch_threads),
+        "run_dir": str(run_dir),
+        "cli_args": options.cli_args or {},
+    }
+
+
+class Run:
+    """The files of one run directory and the bookkeeping around a training session."""
+
+    def __init__(self, run_dir: Path, config: dict[str, Any], meta: dict[str, Any]) -> None:
+        self.dir = Path(run_dir)
+        self.config = config
+        self.meta = meta
+        self.algo: str = config["algo"]
+        self.env_id: str = config["env_id"]
+        self.env_kwargs: dict[str, Any] | None = config.get("env_kwargs")
+        self.frame_stack: int = int(config["hyperparams"]["frame_stack"])
+        self.total: int = int(config["total_timesteps"])
+        self.eval_rows: list[dict[str, Any]] = []
+        self.checkpoints = self.dir / "checkpoints"
+
+    # ---- metadata
+    def write_meta(self) -> None:
+        atomic_write_text(self.dir / "meta.json", _json_text(self.meta))
+
+    def sidecar(self, model: Any) -> dict[str, Any]:
+        return {
+            "algo": self.algo,
+            "frame_stack": self.frame_stack,
+            "env_id": self.env_id,
+            "env_kwargs": self.env_kwargs,
+            "timesteps": int(model.num_timesteps),
+            "seed": int(self.config["seed"]),
+            "vecnormalize": self.config["hyperparams"]["normalize"] is not False,
+            "command": self.meta.get("command"),
+            "run_dir": str(self.dir),
+        }
+
+    # ---- checkpoints
+    def save_checkpoint(self, model: Any, vecnorm: Any) -> dict[str, Any]:
+        """Write ``checkpoints/step_<N>.*`` then point ``latest.json`` at it; old replay buffers are removed."""
+        steps = int(model.num_timesteps)
+        stem = f"step_{steps:010d}"
+        names = write_model(model, vecnorm, self.checkpoints / f"{stem}.zip", self.sidecar(model))
+        replay = None
+        # Called from a callback, the buffer lacks the transition of the current step (SB3 stores it after the
+        # callback): a resume loses that one transition, nothing else.
+        if self.algo in OFF_POLICY and getattr(model, "replay_buffer", None) is not None:
+            buffer = io.BytesIO()
+            model.save_replay_buffer(buffer)
+            replay = f"{stem}_replay_buffer.pkl"
+            atomic_write_bytes(self.checkpoints / replay, buffer.getvalue())
+        pointer = {"timesteps": steps, **names, "replay_buffer": replay, "time": _now()}
+        atomic_write_text(self.checkpoints / "latest.json", _json_text(pointer))
+        # Only the latest replay buffer is kept (SAC/TD3 buffers reach ~100 MB); models are small and all kept.
+        for old in self.checkpoints.glob("step_*_replay_buffer.pkl"):
+            if old.name != replay:
+                old.unlink(missing_ok=True)
+        return pointer
+
+    def latest_checkpoint(self) -> dict[str, Any]:
+        return read_latest_checkpoint(self.dir)
+
+    # ---- evaluation log
+    def load_eval_log(self, up_to: int | None = None) -> None:
+        path = self.dir / "eval_log.json"
+        rows: list[dict[str, Any]] = []
+        if path.is_file():
+            rows = list(json.loads(path.read_text(encoding="utf-8")).get("rows", []))
+        if up_to is not None:
+            rows = [r for r in rows if r["timesteps"] <= up_to]
+        self.eval_rows = rows
+
+    def write_eval_log(self) -> None:
+        lines = [",".join(EVAL_LOG_COLUMNS)]
+        for row in self.eval_rows:
+            lines.append(",".join(_csv_cell(row.get(c)) for c in EVAL_LOG_COLUMNS))
+        atomic_write_text(self.dir / "eval_log.csv", "\n".join(lines) + "\n")
+        from .evaluate import evaluation_seeds
+
+        doc = {
+            "env_id": self.env_id,
+            "env_kwargs": self.env_kwargs,
+            "deterministic": True,
+            "eval_seed_block": self.config["eval_seed"],
+            "seeds": evaluation_seeds(self.config["eval_episodes"], self.config["eval_seed"]),
+            "units": {"mean_time_to_capture_s": "s", "mean_final_capture_error_m": "m", "eval_wall_s": "s"},
+            "rows": self.eval_rows,
+        }
+        atomic_write_text(self.dir / "eval_log.json", _json_text(doc))
+
+    def evaluate(self, model: Any, vecnorm: Any) -> dict[str, Any]:
+        start = time.perf_counter()
+        result = evaluate_model(
+            model,
+            self.algo,
+            self.frame_stack,
+            vecnorm,
+            self.env_id,
+            self.env_kwargs,
+            self.config["eval_episodes"],
+            self.config["eval_seed"],
+        )
+        row = eval_row(model.num_timesteps, result, time.perf_counter() - start)
+        row["aggregate"] = result["aggregate"]
+        self.eval_rows.append(row)
+        self.write_eval_log()
+        return row
+
+
+def _csv_cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return str(value)
+
+
+def read_latest_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
+    """``checkpoints/latest.json`` of ``run_dir`` with paths resolved; ``ValueError`` if missing or incomplete."""
+    folder = Path(run_dir) / "checkpoints"
+    pointer_path = folder / "latest.json"
+    if not pointer_path.is_file():
+        raise ValueError(f"{str(run_dir)!r} has no checkpoint yet ({str(pointer_path)!r} is missing)")
+    pointer = json.loads(pointer_path.read_text(encoding="utf-8"))
+    for key in ("model", "vecnormalize", "replay_buffer", "sidecar"):
+        name = pointer.get(key)
+        if name is not None:
+            if not (folder / name).is_file():
+                raise ValueError(f"checkpoint file {str(folder / name)!r} named by latest.json is missing")
+            pointer[key + "_path"] = str(folder / name)
+    return pointer
+
+
+# =========================================================================== the training loop
+def _run_callback(run: Run, vecnorm: Any, progress: bool) -> Any:
+    """One SB3 callback: checkpoints, periodic evaluation and the tqdm bar, in that order at a step."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class RunCallback(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__(verbose=0)
+            self.bar: Any = None
+            self.shown = 0
+            self.next_checkpoint = 0
+            self.next_eval = 0
+
+        @staticmethod
+        def _next(now: int, every: int) -> int:
+            return (now // every + 1) * every
+
+        def _on_training_start(self) -> None:
+            now = int(self.model.num_timesteps)
+            self.next_checkpoint = self._next(now, run.config["checkpoint_every"])
+            every = run.config["eval_every"]
+            self.next_eval = self._next(now, every) if every else math.inf
+            self.shown = now
+            if progress and sys.stderr.isatty():
+                from tqdm import tqdm
+
+                self.bar = tqdm(
+                    total=run.total,
+                    initial=now,
+                    unit="step",
+                    unit_scale=True,
+                    dynamic_ncols=True,
+                    desc=f"{run.algo} {env_short_name(run.env_id)}",
+                )
+                if run.eval_rows:
+                    self._postfix(run.eval_rows[-1])
+
+        def _postfix(self, row: Mapping[str, Any]) -> None:
+            if self.bar is not None:
+                self.bar.set_postfix_str(f"eval success {100 * row['success_rate']:.0f}% @ {row['timesteps']}")
+
+        def _on_step(self) -> bool:
+            now = int(self.model.num_timesteps)
+            if self.bar is not None:
+                self.bar.update(now - self.shown)
+            self.shown = now
+            if now >= run.total:
+                # The last rollout's update is still to come: the final checkpoint and evaluation follow learn().
+                return True
+            if now >= self.next_checkpoint:
+                run.save_checkpoint(self.model, vecnorm)
+                self.next_checkpoint = self._next(now, run.config["checkpoint_every"])
+            if now >= self.next_eval:
+                row = run.evaluate(self.model, vecnorm)
+                _report_eval(row, self.bar)
+                self.logger.record("eval/success_rate", row["success_rate"])
+                self.logger.record("eval/mean_return", row["mean_return"])
+                if row["mean_time_to_capture_s"] is not None:
+                    self.logger.record("eval/mean_time_to_capture_s", row["mean_time_to_capture_s"])
+                self.logger.dump(now)
+                self._postfix(row)
+                self.next_eval = self._next(now, run.config["eval_every"])
+            return True
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+                self.bar = None
+
+    return RunCallback()
+
+
+def _report_eval(row: Mapping[str, Any], bar: Any = None) -> None:
+    ttc = row["mean_time_to_capture_s"]
+    text = (
+        f"[{row['timesteps']} steps] eval: success {100 * row['success_rate']:.0f}% of {row['episodes']}, "
+        f"return {row['mean_return']:.2f}, time to capture {'–' if ttc is None else f'{ttc:.1f} s'}, "
+        f"collisions {row['collisions']}"
+    )
+    if bar is not None:
+        bar.write(text)
+    else:
+        print(text, flush=True)
+
+
+def _learn(run: Run, model: Any, vecnorm: Any, fresh: bool, progress: bool) -> None:
+    """Train to ``run.total`` steps, then write the final model, a last checkpoint and evaluation, and meta.json."""
+    remaining = run.total - int(model.num_timesteps)
+    session = {"start_time": _now(), "start_timesteps": int(model.num_timesteps)}
+    start = time.perf_counter()
+    try:
+        if remaining > 0:
+            model.learn(
+                total_timesteps=remaining,
+                callback=_run_callback(run, vecnorm, progress),
+                tb_log_name=run.algo,
+                reset_num_timesteps=fresh,
+                progress_bar=False,
+            )
+    except KeyboardInterrupt:
+        # Keep what was learned: a checkpoint at the interrupted step (--resume continues from it).
+        run.save_checkpoint(model, vecnorm)
+        session.update(_session_end(model, start, session, completed=False))
+        run.meta.setdefault("sessions", []).append(session)
+        run.write_meta()
+        raise
+    steps = int(model.num_timesteps)
+    write_model(model, vecnorm, run.dir / "model.zip", run.sidecar(model))
+    run.save_checkpoint(model, vecnorm)
+    if run.config["eval_every"] and (not run.eval_rows or run.eval_rows[-1]["timesteps"] != steps):
+        _report_eval(run.evaluate(model, vecnorm))
+    session.update(_session_end(model, start, session, completed=True))
+    run.meta.setdefault("sessions", []).append(session)
+    run.meta.update(
+        {
+            "end_time": session["end_time"],
+            "completed": True,
+            "final_timesteps": steps,
+            "fps": session["fps"],
+        }
+    )
+    if run.eval_rows:
+        run.meta["final_eval"] = {k: v for k, v in run.eval_rows[-1].items() if k != "aggregate"}
+    run.write_meta()
+
+
+def _session_end(model: Any, start: float, session: Mapping[str, Any], completed: bool) -> dict[str, Any]:
+    wall = time.perf_counter() - start
+    done = int(model.num_timesteps) - int(session["start_timesteps"])
+    return {
+        "end_time": _now(),
+        "end_timesteps": int(model.num_timesteps),
+        "wall_time_s": round(wall, 2),
+        # Env steps per second of this session, evaluations and checkpoints included.
+        "fps": round(done / wall, 1) if wall > 0 else None,
+        "completed": completed,
+    }
+
+
+def _tensorboard_dir(run_dir: Path) -> str | None:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        warnings.warn(
+            "tensorboard is not installed (pip install tensorboard, or spacecapture[train]): "
+            "training continues without TensorBoard logs",
+            stacklevel=2,
+        )
+        return None
+    return str(run_dir / "tb")
+
+
+def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, Any]) -> None:
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    from .bc import collect_demonstrations, pretrain
+
+    hp = config["hyperparams"]
+    episodes = config["bc_demos"]
+    print(f"behaviour cloning: {episodes} cpc expert episodes on {run.env_id} ...", flush=True)
+    start = time.perf_counter()
+    obs, actions, stats = collect_demonstrations(
+        run.env_id, episodes, config["seed"], run.frame_stack, env_kwargs=run.env_kwargs
+    )
+    collect_s = time.perf_counter() - start
+    if vecnorm is not None and vecnorm.norm_obs:
+        # The policy is cloned in the normalized space: fit the statistics on the demonstrations first.
+        # Their count (N samples) makes RL's later updates move them only gradually.
+        rms = RunningMeanStd(shape=vecnorm.obs_rms.mean.shape)
+        rms.update(obs.astype(np.float64))
+        vecnorm.obs_rms = rms
+        inputs = vecnorm.normalize_obs(obs)
+    else:
+        inputs = obs
+    losses = pretrain(model, inputs, actions, hp["bc_epochs"], hp["bc_batch_size"], hp["bc_lr"])
+    print(
+        f"behaviour cloning: {stats['steps']} samples, expert success {100 * stats['success_rate']:.0f}%, "
+        f"loss {losses[0]:.4f} → {losses[-1]:.4f} over {len(losses)} epochs ({time.perf_counter() - start:.0f} s)",
+        flush=True,
+    )
+    run.meta.update(
+        {
+            "bc_demos": episodes,
+            "bc_demo_success_rate": stats["success_rate"],
+            "bc_final_loss": losses[-1],
+            "bc": {
+                "samples": stats["steps"],
+                "seeds": stats["seeds"],
+                "demo_mean_return": stats["mean_return"],
+                "demo_mean_time_to_capture_s": stats["mean_time_to_capture"],
+                "losses": losses,
+                "epochs": hp["bc_epochs"],
+                "batch_size": hp["bc_batch_size"],
+                "lr": hp["bc_lr"],
+                "collect_wall_s": round(collect_s, 1),
+            },
+        }
+    )
+
+
+def train(options: TrainOptions) -> Path:
+    """Start a run: validate, write the run directory, optionally clone the expert, train; returns the run dir."""
+    config = prepare_training(options)
+    run_dir = Path(config["run_dir"])
+    run_dir.mkdir(parents=True, exist_ok=True)
+    command = [str(c) for c in (options.command or sys.argv)]
+    atomic_write_text(run_dir / "config.yml", _yaml_text(config))
+    atomic_write_text(run_dir / "command.txt", shlex.join(command) + "\n")
+    meta = run_metadata()
+    meta.update(
+        {
+            "command": command,
+            "run_dir": str(run_dir),
+            "algo": config["algo"],
+            "env_id": config["env_id"],
+            "seed": config["seed"],
+            "total_timesteps": config["total_timesteps"],
+            "bc_demos": 0,
+            "completed": False,
+            "resumes": [],
+        }
+    )
+    run = Run(run_dir, config, meta)
+    run.write_meta()
+    print(f"run directory: {run_dir}", flush=True)
+    return _start(run, fresh=True, progress=options.progress)
+
+
+LOCK_NAME = ".lock"  # pid and host of the process training in a run directory, removed when it stops
+
+
+def _running_pid(run_dir: Path) -> int | None:
+    """Pid of a live process on this host that holds ``run_dir``'s lock (a killed run leaves a stale one)."""
+    try:
+        lock = json.loads((run_dir / LOCK_NAME).read_text(encoding="utf-8"))
+        pid = int(lock["pid"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if lock.get("host") != platform.node() or pid == os.getpid():
+        return None
+    try:
+        os.kill(pid, 0)  # signal 0: only asks whether the process exists
+    except ProcessLookupError:
+        return None
+    except PermissionError:
+        return pid
+    return pid
+
+
+def _start(run: Run, fresh: bool, progress: bool) -> Path:
+    lock = run.dir / LOCK_NAME
+    atomic_write_text(lock, json.dumps({"pid": os.getpid(), "host": platform.node(), "time": _now()}) + "\n")
+    try:
+        return _train_session(run, fresh, progress)
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
+    import torch
+
+    config = run.config
+    hp = config["hyperparams"]
+    torch.set_num_threads(config["torch_threads"])
+    resumes = len(run.meta.get("resumes", []))
+    seed = config["seed"] if fresh else resume_seed(config["seed"], resumes, hp["n_envs"])
+    norm = normalize_kwargs(hp["normalize"], hp.get("gamma", 0.99))
+    venv, vecnorm = make_training_env(
+        run.env_id, run.env_kwargs, hp["n_envs"], seed, run.frame_stack, norm, config["vec"]
+    )
+    try:
+        cls = _algo_class(run.algo)
+        tb = _tensorboard_dir(run.dir)
+        if fresh:
+            kwargs = model_kwargs(hp, run.algo, int(np.prod(venv.action_space.shape)))
+            model = cls(hp["policy"], venv, seed=seed, device=config["device"], tensorboard_log=tb, verbose=0, **kwargs)
+            if config["bc_demos"]:
+                _behaviour_cloning(run, model, vecnorm, config)
+                run.write_meta()
+            run.save_checkpoint(model, vecnorm)
+            if config["eval_every"]:
+                _report_eval(run.evaluate(model, vecnorm))
+        else:
+            pointer = run.latest_checkpoint()
+            if vecnorm is not None:
+                if pointer.get("vecnormalize_path") is None:
+                    raise ValueError("the run normalizes observations but its checkpoint has no vecnormalize file")
+                from stable_baselines3.common.vec_env import VecNormalize
+
+                vecnorm = VecNormalize.load(pointer["vecnormalize_path"], vecnorm.venv)
+                vecnorm.training = True
+                venv = vecnorm
+            model = cls.load(pointer["model_path"], env=venv, device=config["device"], tensorboard_log=tb)
+            if pointer.get("replay_buffer_path"):
+                model.load_replay_buffer(pointer["replay_buffer_path"])
+            model.set_random_seed(seed)
+            run.load_eval_log(up_to=int(model.num_timesteps))
+            run.write_eval_log()
+            print(f"resuming {run.dir} at {model.num_timesteps} of {run.total} steps", flush=True)
+        _learn(run, model, vecnorm, fresh=fresh, progress=progress)
+    finally:
+        venv.close()
+    return run.dir
+
+
+def prepare_resume(run_dir: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(config, meta) of ``run_dir`` for ``--resume``; ``ValueError`` if it is not a run with a checkpoint."""
+    import yaml
+
+    folder = Path(run_dir)
+    if not (folder / "config.yml").is_file():
+        raise ValueError(f"--resume {str(folder)!r}: not a run directory (no config.yml)")
+    config = yaml.safe_load((folder / "config.yml").read_text(encoding="utf-8"))
+    if not isinstance(config, dict) or config.get("algo") not in ALGOS:
+        raise ValueError(f"--resume {str(folder)!r}: config.yml is not a training configuration")
+    config["hyperparams"] = validate_hyperparams(config["hyperparams"], config["algo"], "config.yml hyperparams")
+    pid = _running_pid(folder)
+    if pid is not None:
+        raise ValueError(
+            f"--resume {str(folder)!r}: the run is still training (pid {pid}); stop it first, or delete "
+            f"{str(folder / LOCK_NAME)!r} if that process is not this run"
+        )
+    read_latest_checkpoint(folder)
+    meta_path = folder / "meta.json"
+    meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else run_metadata()
+    return config, meta
+
+
+def resume(run_dir: str | os.PathLike, progress: bool = True, command: Sequence[str] | None = None) -> Path:
+    """Continue the run in ``run_dir`` from its latest checkpoint to its total timesteps; returns the run dir."""
+    config, meta = prepare_resume(run_dir)
+    folder = Path(run_dir)
+    command = [str(c) for c in (command or sys.argv)]
+    previous = (folder / "command.txt").read_text(encoding="utf-8") if (folder / "command.txt").is_file() else ""
+    atomic_write_text(folder / "command.txt", previous + shlex.join(command) + "\n")
+    pointer = read_latest_checkpoint(folder)
+    meta.setdefault("resumes", []).append(
+        {"time": _now(), "from_timesteps": pointer["timesteps"], "command": command, "git_commit": git_state()[0]}
+    )
+    meta["completed"] = False
+    run = Run(folder, config, meta)
+    run.write_meta()
+    return _start(run, fresh=False, progress=progress)
+
+
+# =========================================================================== command line
+RUN_OPTIONS = (
+    "algo", "env", "timesteps", "seed", "n_envs", "hyperparams", "overrides", "run_dir", "eval_every",
+    "eval_episodes", "eval_seed", "checkpoint_every", "bc_demos", "vec", "env_kwargs", "device", "torch_threads",
+)  # fmt: skip
+
+
+def add_train_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``spacecapture train`` (run-defining ones default to None so --resume can refuse them)."""
+    from .cli import _json_object, _non_negative_int, _positive_int
+
+    parser.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (required unless --resume)")
+    parser.add_argument("--env", default=None, help=f"gymnasium env id (default: {DEFAULT_ENV})")
+    parser.add_argument(
+        "--timesteps", metavar="N", type=_positive_int, default=None, help="env steps in all (required unless --resume)"
+    )
+    parser.add_argument(
+        "--seed",
+        metavar="S",
+        type=_non_negative_int,
+        default=None,
+        help=f"training seed (default: 0): env seeds SEED + rank < {EVALUATION_SEED_BASE}; with --bc-demos SEED ≤ 999",
+    )
+    parser.add_argument(
+        "--n-envs", metavar="K", type=_positive_int, default=None, help="parallel envs (default: the YAML's n_envs)"
+    )
+    parser.add_argument(
+        "--hyperparams",
+        metavar="FILE",
+        default=None,
+        help="hyper-parameter YAML (default: agents/hyperparams/ALGO.yml)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        metavar="KEY=VALUE",
+        nargs="+",
+        action="extend",
+        default=None,
+        help="override hyper-parameters, VALUE parsed as YAML; dotted keys reach into dicts "
+        "(e.g. --set learning_rate=1.0e-4 policy_kwargs.net_arch=[64,64])",
+    )
+    parser.add_argument(
+        "--run-dir", metavar="DIR", default=None, help="run directory (default: runs/ALGO-ENV-sSEED-TIMESTAMP)"
+    )
+    parser.add_argument(
+        "--resume", metavar="RUN_DIR", default=None, help="continue RUN_DIR from its latest checkpoint (its settings)"
+    )
+    parser.add_argument(
+        "--eval-every",
+        metavar="STEPS",
+        type=_non_negative_int,
+        default=None,
+        help="evaluate every STEPS env steps, deterministically, on fixed evaluation seeds (default: 10%% of the "
+        "run; 0: never)",
+    )
+    parser.add_argument(
+        "--eval-episodes",
+        metavar="E",
+        type=_positive_int,
+        default=None,
+        help=f"episodes per evaluation (default: {DEFAULT_EVAL_EPISODES})",
+    )
+    parser.add_argument(
+        "--eval-seed",
+        metavar="B",
+        type=_non_negative_int,
+        default=None,
+        help=f"evaluation seed block, as in 'spacecapture evaluate --seed' (default: {DEFAULT_EVAL_SEED}; the "
+        "benchmark reports block 0)",
+    )
+    parser.add_argument(
+        "--checkpoint-every",
+        metavar="STEPS",
+        type=_positive_int,
+        default=None,
+        help="checkpoint every STEPS env steps (default: 10%% of the run)",
+    )
+    parser.add_argument(
+        "--bc-demos",
+        metavar="EPISODES",
+        type=_non_negative_int,
+        nargs="?",
+        const=DEFAULT_BC_DEMOS,
+        default=None,
+        help=f"behaviour cloning warm start from EPISODES cpc expert episodes (bare flag: {DEFAULT_BC_DEMOS}; "
+        "default: none)",
+    )
+    parser.add_argument("--vec", choices=VEC_KINDS, default=None, help="vectorized env class (default: dummy)")
+    parser.add_argument(
+        "--env-kwargs",
+        type=_json_object,
+        default=None,
+        metavar="JSON",
+        help="keyword arguments for gym.make as a JSON object, e.g. '{\"time_limit_s\": 60}' (training and "
+        "evaluation envs)",
+    )
+    parser.add_argument("--device", metavar="DEV", default=None, help="torch device (default: cpu)")
+    parser.add_argument(
+        "--torch-threads",
+        metavar="T",
+        type=_positive_int,
+        default=None,
+        help="torch intra-op threads (default: 1; small MLPs gain little from more)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def options_from_args(args: argparse.Namespace) -> TrainOptions:
+    """:class:`TrainOptions` from parsed ``spacecapture train`` arguments (defaults filled in)."""
+    if args.algo is None:
+        raise ValueError("--algo is required (or --resume RUN_DIR)")
+    if args.timesteps is None:
+        raise ValueError("--timesteps is required (or --resume RUN_DIR)")
+    cli_args = {k: v for k, v in vars(args).items() if k not in ("run",) and not callable(v)}
+
+    def pick(value: Any, default: Any) -> Any:
+        return default if value is None else value
+
+    return TrainOptions(
+        algo=args.algo,
+        timesteps=args.timesteps,
+        env_id=pick(args.env, DEFAULT_ENV),
+        seed=pick(args.seed, 0),
+        n_envs=args.n_envs,
+        hyperparams=args.hyperparams,
+        overrides=list(args.overrides or []),
+        run_dir=args.run_dir,
+        eval_every=args.eval_every,
+        eval_episodes=pick(args.eval_episodes, DEFAULT_EVAL_EPISODES),
+        eval_seed=pick(args.eval_seed, DEFAULT_EVAL_SEED),
+        checkpoint_every=args.checkpoint_every,
+        bc_demos=pick(args.bc_demos, 0),
+        vec=pick(args.vec, "dummy"),
+        env_kwargs=args.env_kwargs,
+        device=pick(args.device, "cpu"),
+        torch_threads=pick(args.torch_threads, 1),
+        progress=not args.no_progress,
+        command=list(getattr(args, "argv", None) or sys.argv),
+        cli_args=cli_args,
+    )
+
+
+def run_train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``spacecapture train``: start a run (or ``--resume`` one); bad options are usage errors (status 2)."""
+    command = list(getattr(args, "argv", None) or sys.argv)
+    try:
+        if args.resume is not None:
+            given = [
+                "--set" if name == "overrides" else f"--{name.replace('_', '-')}"
+                for name in RUN_OPTIONS
+                if getattr(args, name) is not None
+            ]
+            if given:
+                raise ValueError(f"--resume takes its settings from RUN_DIR/config.yml; drop {', '.join(given)}")
+            prepare_resume(args.resume)
+        else:
+            options = options_from_args(args)
+            prepare_training(options)  # validate everything before anything is written
+    except ValueError as exc:
+        parser.error(str(exc))
+    try:
+        if args.resume is not None:
+            run_dir = resume(args.resume, progress=not args.no_progress, command=command)
+        else:
+            run_dir = train(options)
+    except KeyboardInterrupt:
+        print("\ninterrupted: a checkpoint was saved; continue with --resume", file=sys.stderr)
+        return 130
+    print(f"done: {run_dir / 'model.zip'} (spacecapture evaluate --policy {run_dir / 'model.zip'})")
+    return 0
+
+
+__all__ = [
+    "ALGOS",
+    "TrainOptions",
+    "add_train_arguments",
+    "apply_overrides",
+    "check_training_seed",
+    "default_hyperparams_path",
+    "evaluate_model",
+    "load_hyperparams",
+    "make_training_env",
+    "model_kwargs",
+    "parse_overrides",
+    "prepare_training",
+    "read_latest_checkpoint",
+    "resume",
+    "run_train_command",
+    "train",
+    "validate_hyperparams",
+    "write_model",
+]

@@ -1,0 +1,387 @@
+"""``spacecapture train``: runs, checkpoints, resume, hyper-parameter validation and behaviour cloning (fast).
+
+Every training here is a few hundred steps on 5 s episodes of the paper scenario
+(100 decisions) with small networks; the whole file takes well under a minute.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("yaml")
+
+from agents.bc import collect_demonstrations, demonstration_seeds, pretrain
+from agents.cli import main
+from agents.evaluate import EVALUATION_SEED_BASE, evaluate, load_policy, make_env
+from agents.train import (
+    ALGOS,
+    apply_overrides,
+    check_training_seed,
+    default_hyperparams_path,
+    load_hyperparams,
+    make_training_env,
+    model_kwargs,
+    parse_overrides,
+    read_latest_checkpoint,
+    validate_hyperparams,
+    write_model,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+ENV_ID = "SpaceCapture-Paper-v0"
+SHORT = {"time_limit_s": 5.0}  # 100 decisions at 20 Hz; the evaluator sets max_episode_steps from it
+SHORT_JSON = json.dumps(SHORT)
+TINY = {
+    "ppo": ["n_steps=64", "batch_size=32", "n_epochs=1", "policy_kwargs.net_arch=[32,32]"],
+    "sac": ["learning_starts=64", "batch_size=32", "buffer_size=2000", "policy_kwargs.net_arch=[32,32]"],
+    "td3": ["learning_starts=64", "batch_size=32", "buffer_size=2000", "policy_kwargs.net_arch=[32,32]"],
+}
+RUN_FILES = ("config.yml", "command.txt", "meta.json", "eval_log.csv", "eval_log.json", "model.zip", "model.json")
+
+
+def _train_args(algo: str, run_dir: Path, timesteps: int = 256, *extra: str) -> list[str]:
+    return [
+        "train", "--algo", algo, "--env", ENV_ID, "--env-kwargs", SHORT_JSON, "--timesteps", str(timesteps),
+        "--n-envs", "2" if algo == "ppo" else "1", "--set", *TINY[algo], "--run-dir", str(run_dir),
+        "--eval-every", "128", "--eval-episodes", "1", "--checkpoint-every", "128", "--no-progress", *extra,
+    ]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """One finished 256-step run per algorithm, through the CLI entry point."""
+    root = tmp_path_factory.mktemp("runs")
+    out = {}
+    for algo in ALGOS:
+        run_dir = root / algo
+        assert main(_train_args(algo, run_dir)) == 0
+        out[algo] = run_dir
+    return out
+
+
+# --------------------------------------------------------------------------- smoke runs
+@pytest.mark.parametrize("algo", ALGOS)
+def test_smoke_run_writes_the_run_directory(runs, algo):
+    run_dir = runs[algo]
+    for name in RUN_FILES:
+        assert (run_dir / name).is_file(), name
+    assert (run_dir / "model_vecnormalize.pkl").is_file()  # the defaults normalize observations
+    assert any((run_dir / "tb").rglob("events.out.tfevents.*"))
+    sidecar = json.loads((run_dir / "model.json").read_text())
+    assert sidecar["algo"] == algo and sidecar["frame_stack"] == 4 and sidecar["env_id"] == ENV_ID
+    assert sidecar["timesteps"] >= 256 and sidecar["seed"] == 0 and sidecar["command"][:2] == ["spacecapture", "train"]
+
+    pointer = read_latest_checkpoint(run_dir)
+    assert pointer["timesteps"] == sidecar["timesteps"]
+    steps = sorted(int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("step_*.zip"))
+    assert steps[0] == 0 and 128 in steps and steps[-1] == pointer["timesteps"]
+    assert (pointer["replay_buffer"] is not None) == (algo != "ppo")
+    assert len(list((run_dir / "checkpoints").glob("*_replay_buffer.pkl"))) == (0 if algo == "ppo" else 1)
+    assert not list(run_dir.rglob("*.tmp"))  # every atomic write finished
+
+    meta = json.loads((run_dir / "meta.json").read_text())
+    for key in ("version", "git_commit", "python", "torch", "stable_baselines3", "machine", "start_time"):
+        assert key in meta
+    assert meta["machine"]["cpu_count"] >= 1 and meta["completed"] is True and meta["bc_demos"] == 0
+
+    import yaml
+
+    config = yaml.safe_load((run_dir / "config.yml").read_text())
+    assert config["algo"] == algo and config["total_timesteps"] == 256 and config["cli_args"]["env"] == ENV_ID
+    assert config["hyperparams"]["policy_kwargs"]["net_arch"] == [32, 32]
+    assert "--algo" in (run_dir / "command.txt").read_text()
+
+    lines = (run_dir / "eval_log.csv").read_text().splitlines()
+    assert lines[0].startswith("timesteps,time,episodes,success_rate,mean_return,mean_time_to_capture_s")
+    assert [int(line.split(",")[0]) for line in lines[1:]] == [0, 128, sidecar["timesteps"]]
+
+
+def test_learned_model_and_expert_share_the_evaluator(runs):
+    learned = evaluate(ENV_ID, str(runs["ppo"] / "model.zip"), 1, seed=1, env_kwargs=SHORT, progress=False)
+    expert = evaluate(ENV_ID, "cpc", 1, seed=1, env_kwargs=SHORT, progress=False)
+    assert learned["aggregate"].keys() == expert["aggregate"].keys()
+    assert learned["per_episode"][0].keys() == expert["per_episode"][0].keys()
+    assert learned["seeds"] == expert["seeds"]
+    assert learned["policy_details"]["kind"] == "sb3" and learned["policy_details"]["vecnormalize"]
+    # The last in-training evaluation (seed block 1, 1 episode, in-memory model) is the evaluator's own result.
+    row = json.loads((runs["ppo"] / "eval_log.json").read_text())["rows"][-1]
+    assert row["success_rate"] == learned["aggregate"]["success_rate"]["mean"]
+    assert row["mean_return"] == pytest.approx(learned["aggregate"]["episode_return"]["mean"], rel=0, abs=1e-12)
+
+
+# --------------------------------------------------------------------------- save / load
+@pytest.mark.parametrize("algo", ALGOS)
+def test_save_load_round_trip_gives_the_same_actions(tmp_path, algo):
+    from stable_baselines3 import PPO, SAC, TD3
+
+    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    params = load_hyperparams(default_hyperparams_path(algo), algo, ENV_ID)
+    params = apply_overrides(params, parse_overrides(TINY[algo]), algo)
+    frame_stack = 3
+    venv, vecnorm = make_training_env(ENV_ID, SHORT, 1, 7, frame_stack, {"norm_obs": True, "norm_reward": False})
+    model = cls("MlpPolicy", venv, seed=7, device="cpu", **model_kwargs(params, algo, 3))
+    model.learn(128)  # moves the weights and the normalization statistics away from their start
+    path = tmp_path / "model.zip"
+    write_model(model, vecnorm, path, {"algo": algo, "frame_stack": frame_stack})
+
+    vecnorm.training = False
+    env = make_env(ENV_ID, SHORT)
+    loaded = load_policy(str(path), env)
+    env.close()
+    assert loaded.frame_stack == frame_stack and loaded.normalized
+    obs = venv.reset()
+    starts = np.ones(1, dtype=bool)
+    for _ in range(30):
+        raw_frame = vecnorm.get_original_obs()[0, -12:]  # the newest unnormalized frame of env 0
+        expected, _ = model.predict(obs, deterministic=True)
+        prepared = loaded.prepare(raw_frame, starts)  # the adapter's own stacking and normalization
+        np.testing.assert_allclose(prepared, obs[0], rtol=0, atol=1e-6)
+        got, _ = loaded.model.predict(prepared, deterministic=True)
+        np.testing.assert_allclose(got, expected[0], rtol=0, atol=1e-6)
+        obs, _, dones, _ = venv.step(expected)
+        starts = dones.copy()
+    venv.close()
+
+
+# --------------------------------------------------------------------------- hyper-parameters
+def test_default_hyperparameters_load_and_match_the_brief():
+    ppo = load_hyperparams(default_hyperparams_path("ppo"), "ppo", "SpaceCapture-CaseB-v0")
+    assert (ppo["n_envs"], ppo["n_steps"], ppo["batch_size"], ppo["learning_rate"]) == (4, 1024, 256, 3e-4)
+    assert ppo["ent_coef"] == 0.0 and ppo["policy_kwargs"]["log_std_init"] == -1.0 and ppo["frame_stack"] == 4
+    assert ppo["normalize"] == {"norm_obs": True, "norm_reward": False} and 0.995 <= ppo["gamma"] <= 0.999
+    sac = load_hyperparams(default_hyperparams_path("sac"), "sac", "SpaceCapture-CaseB-v0")
+    assert (sac["buffer_size"], sac["batch_size"], sac["learning_starts"]) == (300_000, 256, 5000)
+    assert (sac["train_freq"], sac["gradient_steps"], sac["learning_rate"]) == (1, 1, 3e-4)
+    td3 = load_hyperparams(default_hyperparams_path("td3"), "td3", "SpaceCapture-CaseB-v0")
+    assert td3["noise_std"] == 0.1
+    kwargs = model_kwargs(td3, "td3", 3)
+    assert "noise_std" not in kwargs and type(kwargs["action_noise"]).__name__ == "NormalActionNoise"
+    import torch.nn as nn
+
+    assert model_kwargs(ppo, "ppo", 3)["policy_kwargs"]["activation_fn"] is nn.Tanh
+
+
+def test_yaml_with_a_misspelt_key_is_rejected(tmp_path, capsys):
+    bad = tmp_path / "bad.yml"
+    bad.write_text("default:\n  n_envs: 1\nSpaceCapture-Paper-v0:\n  learning_rat: 1.0e-4\n")
+    with pytest.raises(ValueError, match=r"'learning_rat'.*did you mean 'learning_rate'.*allowed"):
+        load_hyperparams(bad, "ppo", ENV_ID)
+    with pytest.raises(SystemExit) as exc:
+        main(
+            ["train", "--algo", "ppo", "--timesteps", "64", "--hyperparams", str(bad), "--run-dir", str(tmp_path / "r")]
+        )
+    assert exc.value.code == 2 and "learning_rat" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()  # nothing is written before validation passes
+
+    nested = tmp_path / "nested.yml"
+    nested.write_text("default:\n  policy_kwargs: {net_arch: [64, 64], activation: relu}\n")
+    with pytest.raises(ValueError, match="'activation'"):
+        load_hyperparams(nested, "sac", ENV_ID)
+    section = tmp_path / "section.yml"
+    section.write_text("SpaceCapture-CaseZ-v0:\n  gamma: 0.99\n")
+    with pytest.raises(ValueError, match="CaseZ"):
+        load_hyperparams(section, "sac", ENV_ID)
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"gamma": 1.5}, "'gamma'"),
+        ({"n_envs": 2.5}, "'n_envs'"),
+        ({"frame_stack": True}, "'frame_stack'"),
+        ({"policy_kwargs": {"activation_fn": "__import__('os')"}}, "activation_fn"),
+        ({"learning_rate": "lin_-1"}, "'learning_rate'"),
+        ({"normalize": {"norm_obs": "yes"}}, "norm_obs"),
+        ({"n_steps": 8, "n_envs": 1, "batch_size": 64}, "exceeds one rollout"),
+    ],
+)
+def test_bad_values_are_rejected(params, match):
+    with pytest.raises(ValueError, match=match):
+        validate_hyperparams(params, "ppo")
+
+
+def test_yaml_numbers_and_schedules_are_normalized():
+    out = validate_hyperparams({"learning_rate": "3e-4", "clip_range": "lin_0.2", "gamma": 1}, "ppo")
+    assert out == {"learning_rate": 3e-4, "clip_range": "lin_0.2", "gamma": 1.0}
+    schedule = model_kwargs(out, "ppo", 3)["clip_range"]
+    assert schedule(1.0) == pytest.approx(0.2) and schedule(0.0) == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize(
+    ("item", "match"),
+    [("gamma", "KEY=VALUE"), ("n_stepz=64", "n_stepz"), ("gamma=2", "gamma"), ("batch_size=[1", "not valid YAML")],
+)
+def test_bad_set_overrides_are_rejected(tmp_path, capsys, item, match):
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--algo", "ppo", "--timesteps", "64", "--set", item, "--run-dir", str(tmp_path / "r")])
+    assert exc.value.code == 2 and match in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_set_reaches_into_dicts():
+    params = load_hyperparams(default_hyperparams_path("ppo"), "ppo", ENV_ID)
+    out = apply_overrides(params, parse_overrides(["normalize.clip_obs=5.0", "policy_kwargs.log_std_init=-2"]), "ppo")
+    assert out["normalize"] == {"norm_obs": True, "norm_reward": False, "clip_obs": 5.0}
+    assert out["policy_kwargs"]["log_std_init"] == -2.0 and params["policy_kwargs"]["log_std_init"] == -1.0
+
+
+# --------------------------------------------------------------------------- seeds
+def test_training_seeds_at_or_above_the_evaluation_seeds_are_rejected(tmp_path, capsys):
+    assert check_training_seed(EVALUATION_SEED_BASE - 1) == EVALUATION_SEED_BASE - 1
+    for seed, n_envs in ((EVALUATION_SEED_BASE, 1), (EVALUATION_SEED_BASE - 1, 2)):
+        with pytest.raises(ValueError, match=str(EVALUATION_SEED_BASE)):
+            check_training_seed(seed, n_envs)
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--algo", "sac", "--timesteps", "64", "--seed", "1000000", "--run-dir", str(tmp_path / "r")])
+    assert exc.value.code == 2 and "1000000" in capsys.readouterr().err
+    assert demonstration_seeds(3, 999) == [999_000, 999_001, 999_002]
+    with pytest.raises(ValueError, match="evaluation"):
+        demonstration_seeds(1, 1000)
+    with pytest.raises(SystemExit):
+        main(
+            ["train", "--algo", "td3", "--timesteps", "64", "--seed", "1000", "--bc-demos", "--run-dir", str(tmp_path)]
+        )
+
+
+# --------------------------------------------------------------------------- kill and resume
+def test_killed_run_leaves_a_loadable_checkpoint_and_resumes(tmp_path, capsys):
+    run_dir = tmp_path / "killed"
+    total = 3072
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+    args = _train_args("ppo", run_dir, total)
+    args[args.index("--eval-every") + 1] = "512"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agents.cli", *args],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    pointer_path = run_dir / "checkpoints" / "latest.json"
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if pointer_path.is_file() and json.loads(pointer_path.read_text())["timesteps"] > 0:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, f"training ended before it could be killed: {proc.stderr.read()}"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+
+    pointer = read_latest_checkpoint(run_dir)
+    assert 0 < pointer["timesteps"] < total
+    check_env = make_env(ENV_ID, SHORT)
+    policy = load_policy(pointer["model_path"], check_env)
+    obs, _ = check_env.reset(seed=0)
+    action, _ = policy.predict(obs, deterministic=True)
+    check_env.close()
+    assert action.shape == (3,) and policy.normalized and policy.frame_stack == 4
+    assert not (run_dir / "model.zip").exists()
+
+    with pytest.raises(SystemExit):  # --resume takes its settings from the run
+        main(["train", "--resume", str(run_dir), "--timesteps", "10"])
+    assert "config.yml" in capsys.readouterr().err
+
+    assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
+    sidecar = json.loads((run_dir / "model.json").read_text())
+    assert sidecar["timesteps"] >= total
+    rows = json.loads((run_dir / "eval_log.json").read_text())["rows"]
+    steps = [row["timesteps"] for row in rows]
+    assert steps == sorted(set(steps)) and steps[0] == 0 and steps[-1] == sidecar["timesteps"]
+    assert any(s > pointer["timesteps"] for s in steps) and 512 * (total // 512) in steps
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert (
+        meta["completed"] and len(meta["resumes"]) == 1 and meta["resumes"][0]["from_timesteps"] == pointer["timesteps"]
+    )
+    assert len((run_dir / "command.txt").read_text().splitlines()) == 2
+    assert len(list((run_dir / "tb").iterdir())) == 1  # TensorBoard continues in the same folder
+
+
+# --------------------------------------------------------------------------- behaviour cloning
+def test_collect_demonstrations_shapes_and_stacking():
+    obs, actions, stats = collect_demonstrations(ENV_ID, 2, seed=3, frame_stack=3, env_kwargs={"time_limit_s": 2.0})
+    assert stats["seeds"] == [3000, 3001] and stats["episodes"] == 2
+    assert obs.dtype == np.float32 and actions.dtype == np.float32
+    assert obs.shape == (stats["steps"], 36) and actions.shape == (stats["steps"], 3)
+    assert stats["steps"] == sum(stats["episode_steps"]) == 80  # 2 s at 20 Hz, twice
+    assert np.all(np.abs(actions) <= 1.0) and 0.0 <= stats["success_rate"] <= 1.0
+    first = obs[0]
+    assert np.all(first[:24] == 0.0) and np.any(first[24:] != 0.0)  # zero padding before the first frame
+    np.testing.assert_array_equal(obs[1][12:24], obs[0][24:])  # frames shift left, oldest first
+    np.testing.assert_array_equal(obs[40][:24], 0.0)  # the second episode starts a fresh stack
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_pretrain_reduces_the_loss(algo):
+    from stable_baselines3 import PPO, SAC, TD3
+
+    obs, actions, _ = collect_demonstrations(ENV_ID, 1, seed=5, frame_stack=2, env_kwargs={"time_limit_s": 3.0})
+    venv, _ = make_training_env(ENV_ID, SHORT, 1, 5, 2, None)
+    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    extra = {"n_steps": 64, "batch_size": 32} if algo == "ppo" else {"buffer_size": 100}
+    model = cls("MlpPolicy", venv, seed=5, device="cpu", policy_kwargs={"net_arch": [32, 32]}, **extra)
+
+    def action_error() -> float:
+        predicted, _ = model.predict(obs, deterministic=True)
+        return float(np.mean((predicted - actions) ** 2))
+
+    before = action_error()
+    losses = pretrain(model, obs, actions, epochs=30, batch_size=32, lr=3e-3)
+    assert len(losses) == 30 and all(np.isfinite(losses))
+    assert losses[-1] < losses[0]
+    assert action_error() < before
+    if algo == "td3":
+        for a, b in zip(model.policy.actor.parameters(), model.policy.actor_target.parameters(), strict=True):
+            assert np.array_equal(a.detach().numpy(), b.detach().numpy())
+    venv.close()
+
+
+def test_resume_of_an_off_policy_run_keeps_its_replay_buffer(runs, tmp_path):
+    import yaml
+
+    run_dir = tmp_path / "sac"
+    shutil.copytree(runs["sac"], run_dir)
+    config = yaml.safe_load((run_dir / "config.yml").read_text())
+    config["total_timesteps"] = 384  # a longer run than the one that finished at 256
+    (run_dir / "config.yml").write_text(yaml.safe_dump(config))
+    assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
+    pointer = read_latest_checkpoint(run_dir)
+    assert pointer["timesteps"] == 384
+    with open(pointer["replay_buffer_path"], "rb") as handle:
+        buffer = pickle.load(handle)
+    assert buffer.pos == 384  # 256 transitions loaded from the checkpoint + 128 new ones
+    assert not (run_dir / ".lock").exists()
+
+
+def test_resume_refuses_a_run_that_is_still_training(runs, tmp_path, capsys):
+    import platform
+
+    run_dir = tmp_path / "busy"
+    shutil.copytree(runs["ppo"], run_dir)
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        (run_dir / ".lock").write_text(json.dumps({"pid": sleeper.pid, "host": platform.node()}))
+        with pytest.raises(SystemExit):
+            main(["train", "--resume", str(run_dir), "--no-progress"])
+        assert "still training" in capsys.readouterr().err
+    finally:
+        sleeper.kill()
+        sleeper.wait()
