@@ -19,6 +19,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 DEFAULT_ENVS = ("SpaceCapture-CaseA-v0", "SpaceCapture-CaseB-v0", "SpaceCapture-CaseC-v0", "SpaceCapture-Random-v0")
 DEFAULT_POLICIES = ("cpc", "gjm", "attitude-hold", "zero")
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
@@ -98,3 +100,90 @@ def run_benchmark(
     header = f"Command: `{' '.join(command)}`\n\n" if command else ""
     atomic_write_text(out / "benchmark.md", header + table)
     return reports
+
+
+def _evaluate_run(job: tuple[str, str, int]) -> dict[str, Any]:
+    from .evaluate import evaluate
+    from .learned import run_info
+
+    run, env_id, episodes = job
+    report = evaluate(env_id, str(Path(run) / "model.zip"), episodes, seed=0, progress=False)
+    report["info"] = run_info(Path(run))
+    report.pop("per_episode", None)  # the per-seed table needs the aggregate only
+    return report
+
+
+def run_learned(
+    runs_root: str | Path,
+    episodes: int,
+    out: str | Path,
+    jobs: int = 2,
+    ship_to: str | Path | None = None,
+    command: list[str] | None = None,
+) -> dict[str, Any]:
+    """Score every finished run under ``runs_root`` beside cpc; write learned.{json,md} and learning_curves.png."""
+    from spacecapture_env.io import atomic_write_text
+
+    from .learned import find_runs, learning_curves, run_info, ship_best, stratified_bootstrap_iqm
+
+    runs = find_runs(runs_root)
+    if not runs:
+        raise ValueError(f"no finished runs (model.zip + model.json) under {runs_root!r}")
+    jobs_list = [(str(r), run_info(r)["env_id"], episodes) for r in runs]
+    env_ids = sorted({env for _, env, _ in jobs_list})
+    expert_jobs = [(env_id, "cpc", episodes, 0) for env_id in env_ids]
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            reports = list(pool.map(_evaluate_run, jobs_list))
+            experts = list(pool.map(_run_pair, expert_jobs))
+    else:
+        reports = [_evaluate_run(j) for j in jobs_list]
+        experts = [_run_pair(j) for j in expert_jobs]
+    expert_success = {rep["env_id"]: rep["aggregate"]["success_rate"]["mean"] for rep in experts}
+
+    groups: dict[str, dict[str, list[float]]] = {}
+    for rep in reports:
+        info = rep["info"]
+        name = (
+            info["algo"]
+            + ("+bc" if info["variant"] else "")
+            + (f"-fs{info['frame_stack']}" if info["frame_stack"] != 4 else "")
+        )
+        groups.setdefault(name, {}).setdefault(rep["env_id"], []).append(rep["aggregate"]["success_rate"]["mean"])
+    aggregates = {name: stratified_bootstrap_iqm(by_task) for name, by_task in groups.items()}
+
+    lines = [
+        f"Per run: {episodes} evaluation episodes (seed block 0, the experts' episodes) of the final model.",
+        "",
+        "| env | agent | runs | success % per seed | mean success % | expert (cpc) success % |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in sorted(groups):
+        for env_id in sorted(groups[name]):
+            vals = groups[name][env_id]
+            lines.append(
+                f"| {env_id} | {name} | {len(vals)} | {', '.join(f'{100 * v:.0f}' for v in vals)} "
+                f"| {100 * np.mean(vals):.1f} | {100 * expert_success.get(env_id, float('nan')):.0f} |"
+            )
+    lines += ["", "| agent | IQM success % over seeds × tasks [95 % stratified bootstrap CI] | runs |", "|---|---|---|"]
+    for name, agg in sorted(aggregates.items()):
+        lines.append(
+            f"| {name} | {100 * agg['iqm']:.1f} [{100 * agg['ci_low']:.1f}, {100 * agg['ci_high']:.1f}] "
+            f"| {agg['runs']} |"
+        )
+    out = Path(out)
+    curves = learning_curves(runs, expert_success, out / "learning_curves.png")
+    shipped = [str(p) for p in ship_best(reports, ship_to)] if ship_to is not None else []
+    summary = {
+        "command": command,
+        "episodes": episodes,
+        "runs": reports,
+        "experts": [{k: v for k, v in rep.items() if k != "per_episode"} for rep in experts],
+        "iqm": aggregates,
+        "shipped": shipped,
+        "learning_curves": str(curves),
+    }
+    atomic_write_text(out / "learned.json", json.dumps(summary, indent=1, allow_nan=False, default=str) + "\n")
+    header = f"Command: `{' '.join(command)}`\n\n" if command else ""
+    atomic_write_text(out / "learned.md", header + "\n".join(lines) + "\n")
+    return summary

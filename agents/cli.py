@@ -271,19 +271,33 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed block (default: 0)")
     parser.add_argument("--jobs", type=_positive_int, default=2, help="worker processes (default: 2)")
     parser.add_argument("--out", default="results", help="output folder (default: results/)")
+    parser.add_argument("--runs", default=None, help="also score every finished training run under this folder")
+    parser.add_argument("--learned-episodes", type=_positive_int, default=20, help="episodes per run (default: 20)")
+    parser.add_argument("--ship", default=None, help="copy the best run per (algo, env) here (e.g. agents/pretrained)")
+    parser.add_argument("--no-scripted", action="store_true", help="with --runs: skip the scripted-policy table")
 
 
 def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``spacecapture benchmark``: the whole comparison table."""
-    from .benchmark import markdown_table, pretrained_models, run_benchmark
+    from .benchmark import markdown_table, pretrained_models, run_benchmark, run_learned
 
-    policies = list(args.policies) + ([] if args.no_pretrained else pretrained_models())
-    try:
-        reports = run_benchmark(args.episodes, policies, args.envs, args.out, args.jobs, args.seed, args.argv)
-    except ValueError as exc:
-        parser.error(str(exc))
-    print(markdown_table(reports))
-    print(f"wrote {Path(args.out) / 'benchmark.json'} and {Path(args.out) / 'benchmark.md'}")
+    if args.no_scripted and args.runs is None:
+        parser.error("--no-scripted needs --runs")
+    if not args.no_scripted:
+        policies = list(args.policies) + ([] if args.no_pretrained else pretrained_models())
+        try:
+            reports = run_benchmark(args.episodes, policies, args.envs, args.out, args.jobs, args.seed, args.argv)
+        except ValueError as exc:
+            parser.error(str(exc))
+        print(markdown_table(reports))
+        print(f"wrote {Path(args.out) / 'benchmark.json'} and {Path(args.out) / 'benchmark.md'}")
+    if args.runs is not None:
+        try:
+            summary = run_learned(args.runs, args.learned_episodes, args.out, args.jobs, args.ship, args.argv)
+        except ValueError as exc:
+            parser.error(str(exc))
+        print((Path(args.out) / "learned.md").read_text())
+        print(f"wrote learned.json, learned.md, learning_curves.png under {args.out}; shipped {summary['shipped']}")
     return 0
 
 

@@ -1,0 +1,166 @@
+"""Learned agents beside the expert: per-seed scores, robust aggregates, learning curves, shipping.
+
+Used by ``spacecapture benchmark --runs DIR``.  A run directory is one made by
+``spacecapture train`` (``model.zip``, ``model.json``, ``eval_log.csv``); its
+algorithm and env come from ``model.json``.
+
+* Per-seed scores: every run's final model is evaluated by the shared
+  evaluator on its own env id with the fixed evaluation seeds (the episodes
+  the experts are scored on).
+* Aggregate over training seeds (and over tasks, per algorithm): the
+  interquartile mean (IQM) of the per-run success rates with a 95 % stratified
+  bootstrap interval — runs are resampled with replacement *within* each task
+  (Agarwal et al., 2021, "Deep RL at the edge of the statistical precipice";
+  the method of the ``rliable`` package, written out here in a few lines).
+* Learning curves: success rate and return of the periodic evaluations
+  (``eval_log.csv``; evaluation seed block 1, disjoint from the reported
+  block 0), mean over seeds with the min–max band, the expert's success rate
+  on the same env as a dashed line.
+* Shipping: the best run per (algorithm, env) — highest success, then return —
+  is copied with its sidecars to ``agents/pretrained/<algo>-<Env>.zip``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+from collections import defaultdict
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+
+
+def find_runs(root: str | Path) -> list[Path]:
+    """Run directories under ``root`` that hold a finished model."""
+    return sorted(p.parent for p in Path(root).glob("*/model.json") if (p.parent / "model.zip").exists())
+
+
+def run_info(run: Path) -> dict[str, Any]:
+    """Algorithm, env id, seed and extras of a run (from its ``model.json`` and ``config.yml``)."""
+    meta = json.loads((run / "model.json").read_text())
+    config_text = (run / "config.yml").read_text() if (run / "config.yml").exists() else ""
+    variant = "bc" if "bc_demos: " in config_text and "bc_demos: null" not in config_text else ""
+    return {
+        "run": str(run),
+        "algo": meta["algo"],
+        "env_id": meta["env_id"],
+        "seed": meta.get("seed"),
+        "frame_stack": meta.get("frame_stack", 1),
+        "variant": variant,
+    }
+
+
+def iqm(values: np.ndarray) -> float:
+    """Interquartile mean: the mean of the middle 50 % of the values (ends cut by fractional weights)."""
+    x = np.sort(np.asarray(values, dtype=float).ravel())
+    n = len(x)
+    if n == 0:
+        return float("nan")
+    lo, hi = 0.25 * n, 0.75 * n
+    weights = np.clip(np.minimum(np.arange(1, n + 1), hi) - np.maximum(np.arange(n), lo), 0.0, 1.0)
+    return float((weights * x).sum() / weights.sum())
+
+
+def stratified_bootstrap_iqm(scores_by_task: Mapping[str, Sequence[float]]) -> dict[str, float]:
+    """IQM over all (task, run) scores and its 95 % stratified-bootstrap interval."""
+    tasks = [np.asarray(v, dtype=float) for v in scores_by_task.values() if len(v)]
+    if not tasks:
+        return {"iqm": float("nan"), "ci_low": float("nan"), "ci_high": float("nan"), "runs": 0}
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    point = iqm(np.concatenate(tasks))
+    boots = np.empty(BOOTSTRAP_RESAMPLES)
+    for b in range(BOOTSTRAP_RESAMPLES):
+        boots[b] = iqm(np.concatenate([t[rng.integers(0, len(t), len(t))] for t in tasks]))
+    low, high = np.percentile(boots, [2.5, 97.5])
+    return {"iqm": point, "ci_low": float(low), "ci_high": float(high), "runs": int(sum(len(t) for t in tasks))}
+
+
+def read_eval_log(run: Path) -> dict[str, np.ndarray]:
+    """The periodic evaluations of a run: timesteps, success rate, mean return."""
+    steps, success, returns = [], [], []
+    with open(run / "eval_log.csv", newline="") as handle:
+        for row in csv.DictReader(handle):
+            steps.append(int(row["timesteps"]))
+            success.append(float(row["success_rate"]))
+            returns.append(float(row["mean_return"]))
+    return {"timesteps": np.array(steps), "success_rate": np.array(success), "mean_return": np.array(returns)}
+
+
+def learning_curves(
+    runs: Iterable[Path], expert_success: Mapping[str, float], path: str | Path, label: str = "cpc (expert)"
+) -> Path:
+    """One panel per env id: success rate and return vs training steps, mean over seeds and min–max band."""
+    from .plots import _figure, save_figure
+
+    groups: dict[str, dict[str, list[dict[str, np.ndarray]]]] = defaultdict(lambda: defaultdict(list))
+    for run in runs:
+        info = run_info(run)
+        name = (
+            info["algo"]
+            + ("+bc" if info["variant"] else "")
+            + (f" fs{info['frame_stack']}" if info["frame_stack"] != 4 else "")
+        )
+        groups[info["env_id"]][name].append(read_eval_log(run))
+    envs = sorted(groups)
+    if not envs:
+        raise ValueError("no finished runs to plot")
+    fig, axes = _figure((4.2 * len(envs), 6.0), nrows=2, ncols=len(envs), squeeze=False)
+    for j, env_id in enumerate(envs):
+        for name, logs in sorted(groups[env_id].items()):
+            n = min(len(log["timesteps"]) for log in logs)
+            steps = logs[0]["timesteps"][:n]
+            for row, key in enumerate(("success_rate", "mean_return")):
+                values = np.array([log[key][:n] for log in logs]) * (100.0 if key == "success_rate" else 1.0)
+                ax = axes[row, j]
+                (line,) = ax.plot(steps, values.mean(0), label=f"{name} ({len(logs)} seeds)")
+                ax.fill_between(steps, values.min(0), values.max(0), color=line.get_color(), alpha=0.2)
+        if env_id in expert_success:
+            axes[0, j].axhline(100.0 * expert_success[env_id], ls="--", color="k", label=label)
+        axes[0, j].set_title(env_id.replace("SpaceCapture-", ""))
+        axes[0, j].set_ylabel("success rate (%)")
+        axes[0, j].set_ylim(-5, 105)
+        axes[1, j].set_ylabel("mean return")
+        axes[1, j].set_xlabel("training steps")
+        axes[0, j].legend(fontsize=7)
+    return save_figure(fig, path)
+
+
+def ship_best(reports: Sequence[dict[str, Any]], destination: str | Path) -> list[Path]:
+    """Copy the best run per (algo, env) — by success rate, then return — with sidecars to ``destination``."""
+    best: dict[tuple[str, str], dict[str, Any]] = {}
+    for rep in reports:
+        if rep["info"]["variant"] or rep["info"]["frame_stack"] != 4:
+            continue  # ship the main configuration only; ablations stay in runs/
+        key = (rep["info"]["algo"], rep["info"]["env_id"])
+        agg = rep["aggregate"]
+        score = (agg["success_rate"]["mean"], agg["episode_return"]["mean"])
+        if key not in best or score > best[key]["score"]:
+            best[key] = {"score": score, "run": Path(rep["info"]["run"])}
+    out = Path(destination)
+    out.mkdir(parents=True, exist_ok=True)
+    shipped = []
+    for (algo, env_id), choice in sorted(best.items()):
+        stem = f"{algo}-{env_id.replace('SpaceCapture-', '').replace('-v0', '')}"
+        run = choice["run"]
+        for suffix, name in (
+            (".zip", "model.zip"),
+            (".json", "model.json"),
+            ("_vecnormalize.pkl", "model_vecnormalize.pkl"),
+        ):
+            source = run / name
+            if source.exists():
+                tmp = out / f".{stem}{suffix}.tmp"
+                shutil.copyfile(source, tmp)
+                tmp.replace(out / f"{stem}{suffix}")
+        command = (run / "command.txt").read_text() if (run / "command.txt").exists() else ""
+        from spacecapture_env.io import atomic_write_text
+
+        atomic_write_text(out / f"{stem}.command.txt", f"# from {run}\n{command}")
+        shipped.append(out / f"{stem}.zip")
+    return shipped
