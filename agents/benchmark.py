@@ -99,6 +99,9 @@ def run_benchmark(
     table = markdown_table(reports)
     header = f"Command: `{' '.join(command)}`\n\n" if command else ""
     atomic_write_text(out / "benchmark.md", header + table)
+    from .learned import success_plot
+
+    success_plot(reports, out / "success_rates.png")
     return reports
 
 
@@ -124,7 +127,7 @@ def run_learned(
     """Score every finished run under ``runs_root`` beside cpc; write learned.{json,md} and learning_curves.png."""
     from spacecapture_env.io import atomic_write_text
 
-    from .learned import find_runs, learning_curves, run_info, ship_best, stratified_bootstrap_iqm
+    from .learned import find_runs, learning_curves, run_info, ship_best, stratified_bootstrap_iqm, trajectory_pair
 
     runs = find_runs(runs_root)
     if not runs:
@@ -174,6 +177,11 @@ def run_learned(
     out = Path(out)
     curves = learning_curves(runs, expert_success, out / "learning_curves.png")
     shipped = [str(p) for p in ship_best(reports, ship_to)] if ship_to is not None else []
+    # The best learned run overall (success, then return) against the expert on its own env's episode 0.
+    best = max(
+        reports, key=lambda r: (r["aggregate"]["success_rate"]["mean"], r["aggregate"]["episode_return"]["mean"])
+    )
+    trajectories = trajectory_pair(best["env_id"], "cpc", str(Path(best["info"]["run"]) / "model.zip"), out)
     summary = {
         "command": command,
         "episodes": episodes,
@@ -182,6 +190,11 @@ def run_learned(
         "iqm": aggregates,
         "shipped": shipped,
         "learning_curves": str(curves),
+        "trajectories": {
+            "env_id": best["env_id"],
+            "learned": best["info"]["run"],
+            "files": [str(p) for p in trajectories],
+        },
     }
     atomic_write_text(out / "learned.json", json.dumps(summary, indent=1, allow_nan=False, default=str) + "\n")
     header = f"Command: `{' '.join(command)}`\n\n" if command else ""

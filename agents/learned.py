@@ -164,3 +164,44 @@ def ship_best(reports: Sequence[dict[str, Any]], destination: str | Path) -> lis
         atomic_write_text(out / f"{stem}.command.txt", f"# from {run}\n{command}")
         shipped.append(out / f"{stem}.zip")
     return shipped
+
+
+def success_plot(reports: Sequence[dict[str, Any]], path: str | Path) -> Path:
+    """Bar chart: success rate per env id and policy with the 95 % bootstrap interval as error bars."""
+    from .plots import _figure, save_figure
+
+    envs = sorted({rep["env_id"] for rep in reports})
+    names = list(
+        dict.fromkeys(Path(rep["policy"]).stem if rep["policy"].endswith(".zip") else rep["policy"] for rep in reports)
+    )
+    fig, ax = _figure((max(6.0, 1.6 * len(envs) * max(1, len(names)) / 3), 4.0))
+    width = 0.8 / max(1, len(names))
+    for k, name in enumerate(names):
+        xs, means, lows, highs = [], [], [], []
+        for j, env_id in enumerate(envs):
+            for rep in reports:
+                label = Path(rep["policy"]).stem if rep["policy"].endswith(".zip") else rep["policy"]
+                if rep["env_id"] == env_id and label == name:
+                    s = rep["aggregate"]["success_rate"]
+                    xs.append(j + (k - (len(names) - 1) / 2) * width)
+                    means.append(100 * s["mean"])
+                    lows.append(100 * (s["mean"] - s["ci_low"]))
+                    highs.append(100 * (s["ci_high"] - s["mean"]))
+        ax.bar(xs, means, width, yerr=[lows, highs], capsize=2, label=name)
+    ax.set_xticks(range(len(envs)), [e.replace("SpaceCapture-", "") for e in envs])
+    ax.set_ylabel("success rate (%), 95 % bootstrap CI")
+    ax.set_ylim(0, 105)
+    ax.legend(fontsize=7, ncols=min(4, len(names)))
+    return save_figure(fig, path)
+
+
+def trajectory_pair(env_id: str, expert: str, learned: str, out: str | Path) -> list[Path]:
+    """Fig. 8-style snapshots of evaluation episode 0 of ``env_id`` for the expert and a learned model."""
+    from .evaluate import record_episode
+    from .plots import fig8_snapshots
+
+    paths = []
+    for tag, spec in (("expert", expert), ("learned", learned)):
+        episode = record_episode(env_id, spec, seed=0, index=0)
+        paths.append(fig8_snapshots(episode.record, Path(out) / f"trajectory_{tag}.png"))
+    return paths
