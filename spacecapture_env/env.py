@@ -125,7 +125,9 @@ class SpaceCaptureEnv(gym.Env):
     than the gripper touching the target) — failure.  Both are tested at
     each decision instant.  Truncated at ``time_limit_s`` (Paper: 120 s,
     cases: 150 s); ``TimeLimit`` from the registration agrees.  Case D
-    episodes run to the time limit with ``info["case"] == "D"``.
+    episodes run to the time limit with ``info["case"] == "D"``.  ``info["case"]``
+    is the case of the target's nominal path over the episode's time limit,
+    fixed at reset (a path that reaches the RWS only after the time limit is D).
 
     ## Arguments
 
