@@ -43,9 +43,11 @@ def find_runs(root: str | Path) -> list[Path]:
 
 def run_info(run: Path) -> dict[str, Any]:
     """Algorithm, env id, seed and extras of a run (from its ``model.json`` and ``config.yml``)."""
+    import yaml
+
     meta = json.loads((run / "model.json").read_text())
-    config_text = (run / "config.yml").read_text() if (run / "config.yml").exists() else ""
-    variant = "bc" if "bc_demos: " in config_text and "bc_demos: null" not in config_text else ""
+    config = yaml.safe_load((run / "config.yml").read_text()) if (run / "config.yml").exists() else {}
+    variant = "bc" if _find_key(config, "bc_demos") else ""
     return {
         "run": str(run),
         "algo": meta["algo"],
@@ -54,6 +56,18 @@ def run_info(run: Path) -> dict[str, Any]:
         "frame_stack": meta.get("frame_stack", 1),
         "variant": variant,
     }
+
+
+def _find_key(tree: Any, key: str) -> Any:
+    """The first value stored under ``key`` anywhere in a nested dict (None if absent)."""
+    if isinstance(tree, Mapping):
+        if key in tree:
+            return tree[key]
+        for value in tree.values():
+            found = _find_key(value, key)
+            if found is not None:
+                return found
+    return None
 
 
 def iqm(values: np.ndarray) -> float:

@@ -40,3 +40,15 @@ def test_ship_best_copies_the_best_run_with_sidecars(tmp_path):
     assert [p.name for p in shipped] == ["ppo-CaseB.zip"]
     assert (tmp_path / "pretrained" / "ppo-CaseB.zip").read_bytes() == b"model 1"
     assert "--seed 1" in (tmp_path / "pretrained" / "ppo-CaseB.command.txt").read_text()
+
+
+def test_run_info_tells_behaviour_cloned_runs_apart(tmp_path):
+    from agents.learned import run_info
+
+    for name, demos in (("plain", 0), ("cloned", 10)):
+        run = tmp_path / name
+        run.mkdir()
+        (run / "model.json").write_text(json.dumps({"algo": "ppo", "env_id": "SpaceCapture-CaseB-v0", "seed": 0}))
+        (run / "config.yml").write_text(f"bc_demos: {demos}\nrun:\n  bc_demos: null\n")
+    assert run_info(tmp_path / "plain")["variant"] == ""
+    assert run_info(tmp_path / "cloned")["variant"] == "bc"
