@@ -228,7 +228,9 @@ class CapturePolicy(Policy):
         omega0_d = planning.base_rate(goal, r.base_attitude, t_left, gain) if goal is not None else 0.0
         self._attitude_error = None if goal is None else wrap_angle(goal - r.base_attitude)
         omega0_d = self.limit_base_rate(omega0_d, mass[0, 0], h_theta)
-        rates = self.plan_joint_rates(r, v_ed, omega0_d)
+        # While tracking (terminal phase) the arm compensates the base's measured rate, not its plan:
+        # what moves the hand off the target then is the base's actual motion.
+        rates = self.plan_joint_rates(r, v_ed, r.base_rate if self.terminal else omega0_d)
         if self.joint_limit_guard and not self.terminal and float(rates @ (config - r.joint_angles)) < 0.0:
             # eq 36's straight line would take the arm the long way round, through a ±170° joint limit
             # (its inverse kinematics wraps through ±180°): move in joint space toward Θ_bst instead —
