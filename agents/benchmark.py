@@ -31,8 +31,21 @@ def pretrained_models() -> list[str]:
     return sorted(str(p) for p in PRETRAINED_DIR.glob("*.zip"))
 
 
+def _one_thread() -> None:
+    # Worker processes run side by side: torch's default of one thread per core would oversubscribe.
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:
+        pass
+
+
 def _run_pair(job: tuple[str, str, int, int]) -> dict[str, Any]:
     from .evaluate import evaluate
+
+    if job[1].endswith(".zip"):
+        _one_thread()
 
     env_id, policy, episodes, seed = job
     start = time.perf_counter()
@@ -110,6 +123,7 @@ def _evaluate_run(job: tuple[str, str, int]) -> dict[str, Any]:
     from .learned import run_info
 
     run, env_id, episodes = job
+    _one_thread()
     report = evaluate(env_id, str(Path(run) / "model.zip"), episodes, seed=0, progress=False)
     report["info"] = run_info(Path(run))
     report.pop("per_episode", None)  # the per-seed table needs the aggregate only
