@@ -15,7 +15,15 @@ from .config import check_range, from_mapping, reject_unknown_keys
 from .kinematics import VirtualManipulator
 from .params import ActuatorLimits, RobotParams, SensorNoise
 from .robot import SpaceRobot, validate_action
-from .scenario import PAPER_SCENARIO, Scenario, parse_scenario, sample_case, sample_random
+from .scenario import (
+    CLOSEST_APPROACH_TIME_S,
+    END_MARGIN_S,
+    PAPER_SCENARIO,
+    Scenario,
+    parse_scenario,
+    sample_case,
+    sample_random,
+)
 from .sensors import OBSERVATION_SIZE, Sensors
 from .target import TargetMotion
 from .task import CaptureTask, RewardWeights
@@ -195,6 +203,12 @@ class SpaceCaptureEnv(gym.Env):
                 raise ValueError(f"scenario must be a dict or one of {SCENARIO_MODES}, got {scenario!r}")
             self._scenario_mode = scenario
             self._fixed_scenario = parse_scenario(PAPER_SCENARIO, self.limits, "paper") if scenario == "paper" else None
+            shortest = CLOSEST_APPROACH_TIME_S[0] + END_MARGIN_S  # the samplers' window must fit in the episode
+            if scenario in ("A", "B", "C", "random") and time_limit_s < shortest:
+                raise ValueError(
+                    f"SpaceCaptureEnv.time_limit_s={time_limit_s!r} is too short for scenario {scenario!r}: "
+                    f"random scenarios need at least {shortest:g} s"
+                )
         else:
             self._scenario_mode = "fixed"
             self._fixed_scenario = parse_scenario(scenario, self.limits)

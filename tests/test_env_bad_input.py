@@ -265,3 +265,8 @@ def test_arc_scenario_is_accepted(env, paper_scenario):
     for _ in range(20):
         _, _, _, _, info = env.step(np.zeros(3, dtype=np.float32))
     assert np.hypot(*info["target_velocity"]) == pytest.approx(0.0495 * math.sqrt(2), rel=0.01)
+
+
+def test_time_limit_too_short_for_random_scenarios_raises():
+    with pytest.raises(ValueError, match="time_limit_s"):
+        gym.make("SpaceCapture-v0", scenario="B", time_limit_s=5.0)

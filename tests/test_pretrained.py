@@ -30,6 +30,6 @@ def test_shipped_model_loads_and_acts(path):
 @pytest.mark.skipif(not MODELS, reason="no shipped models in agents/pretrained")
 def test_shipped_model_evaluates_like_the_expert():
     short = {"time_limit_s": 5.0}
-    learned = evaluate("SpaceCapture-CaseB-v0", MODELS[0], 1, env_kwargs=short, progress=False)
-    expert = evaluate("SpaceCapture-CaseB-v0", "cpc", 1, env_kwargs=short, progress=False)
+    learned = evaluate("SpaceCapture-Paper-v0", MODELS[0], 1, env_kwargs=short, progress=False)
+    expert = evaluate("SpaceCapture-Paper-v0", "cpc", 1, env_kwargs=short, progress=False)
     assert learned["per_episode"][0].keys() == expert["per_episode"][0].keys()
