@@ -20,11 +20,13 @@ q = [θ0, θ1, θ2] with φ = T q, T lower-triangular ones.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .kinematics import VirtualManipulator
 from .params import RobotParams
 
 # φ = T·q maps relative joint coordinates to absolute body angles.
@@ -61,6 +63,11 @@ class FreeFloatingModel:
             [params.base_inertia - params.wheel_rotor_inertia, params.link_inertias[0], params.link_inertias[1]]
         )
         return cls(params, com, ee, com.T @ np.diag(m) @ com, inertias, params.wheel_rotor_inertia)
+
+    @functools.cached_property
+    def virtual_manipulator(self) -> VirtualManipulator:
+        """The same robot's virtual-manipulator kinematics (built once: GJM asks for it every step)."""
+        return VirtualManipulator.from_params(self.params)
 
     # --- kinematic quantities ------------------------------------------------------
     def body_positions(self, abs_angles: Sequence[float]) -> np.ndarray:
@@ -110,9 +117,7 @@ class FreeFloatingModel:
         conserved, so ω0 = (L − H_Θ·Θ̇)/H_b and v_e = J_g·Θ̇ + v_drift.  Returns
         (J_g (2×2, m/rad), v_drift (2, m/s)); v_drift is zero when L = 0.
         """
-        from .kinematics import VirtualManipulator  # local: kinematics stays pymunk- and model-free
-
-        vm = VirtualManipulator.from_params(self.params)
+        vm = self.virtual_manipulator
         h_b, h_theta = self.momentum_coefficients(rel_angles)
         j_b, j_m = vm.jacobians(rel_angles[0], rel_angles[1:])
         j_g = j_m - np.outer(j_b, h_theta) / h_b
