@@ -6,12 +6,12 @@ nothing heavy is imported until ``gym.make``):
 =========================  ===================================================  ==========
 id                         scenario                                             time limit
 =========================  ===================================================  ==========
-SpaceCapture-Paper-v0      Xu et al. (2009) §4 exactly; only the noise random   120 s
-SpaceCapture-CaseA-v0      random, path crosses the GWS                         150 s
-SpaceCapture-CaseB-v0      random, misses the GWS, crosses the current CWS      150 s
-SpaceCapture-CaseC-v0      random, misses the current CWS, crosses the RWS      150 s
-SpaceCapture-Random-v0     mix of A, B, C, curved paths and some Case D         150 s
-SpaceCapture-v0            fully configured by keyword arguments                120 s
+SpaceCapture-Paper-v1      Xu et al. (2009) §4 exactly; only the noise random   120 s
+SpaceCapture-CaseA-v1      random, path crosses the GWS                         150 s
+SpaceCapture-CaseB-v1      random, misses the GWS, crosses the current CWS      150 s
+SpaceCapture-CaseC-v1      random, misses the current CWS, crosses the RWS      150 s
+SpaceCapture-Random-v1     mix of A, B, C, curved paths and some Case D         150 s
+SpaceCapture-v1            fully configured by keyword arguments                120 s
 =========================  ===================================================  ==========
 """
 
@@ -24,12 +24,12 @@ __version__ = "0.1.0"
 DECISION_RATE_HZ = 20.0
 ENTRY_POINT = "spacecapture_env.env:SpaceCaptureEnv"
 ENV_IDS = {
-    "SpaceCapture-Paper-v0": {"scenario": "paper", "time_limit_s": 120.0},
-    "SpaceCapture-CaseA-v0": {"scenario": "A", "time_limit_s": 150.0},
-    "SpaceCapture-CaseB-v0": {"scenario": "B", "time_limit_s": 150.0},
-    "SpaceCapture-CaseC-v0": {"scenario": "C", "time_limit_s": 150.0},
-    "SpaceCapture-Random-v0": {"scenario": "random", "time_limit_s": 150.0},
-    "SpaceCapture-v0": {"time_limit_s": 120.0},
+    "SpaceCapture-Paper-v1": {"scenario": "paper", "time_limit_s": 120.0},
+    "SpaceCapture-CaseA-v1": {"scenario": "A", "time_limit_s": 150.0},
+    "SpaceCapture-CaseB-v1": {"scenario": "B", "time_limit_s": 150.0},
+    "SpaceCapture-CaseC-v1": {"scenario": "C", "time_limit_s": 150.0},
+    "SpaceCapture-Random-v1": {"scenario": "random", "time_limit_s": 150.0},
+    "SpaceCapture-v1": {"time_limit_s": 120.0},
 }
 
 

@@ -1,6 +1,6 @@
 """Speed benchmark: this env's steps/s beside Acrobot-v1's, same process, random actions.
 
-    python -m spacecapture_env.bench [--steps 20000] [--env SpaceCapture-Paper-v0] [--json FILE]
+    python -m spacecapture_env.bench [--steps 20000] [--env SpaceCapture-Paper-v1] [--json FILE]
 
 Each env is stepped through ``gym.make`` (so the standard wrappers are
 included) with random actions drawn by ``action_space.sample()`` *before* the
@@ -58,7 +58,7 @@ def vector_steps_per_second(env_id: str, num_envs: int, steps: int, seed: int = 
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="SpaceCapture-Paper-v0", help="env id to time (default: %(default)s)")
+    parser.add_argument("--env", default="SpaceCapture-Paper-v1", help="env id to time (default: %(default)s)")
     parser.add_argument("--steps", type=int, default=20000, help="steps per timed run (default: %(default)s)")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs, best kept (default: %(default)s)")
     parser.add_argument("--num-envs", type=int, default=8, help="envs in the sync vector run (default: %(default)s)")

@@ -11,25 +11,38 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .config import check_range, from_mapping, reject_unknown_keys
+from .config import InputTypeError, check_choice, check_range, from_mapping, reject_unknown_keys, short_repr
 from .kinematics import VirtualManipulator
 from .params import ActuatorLimits, RobotParams, SensorNoise
-from .robot import SpaceRobot, validate_action
+from .robot import CONTROL_MODES, SpaceRobot, validate_action
 from .scenario import (
     CLOSEST_APPROACH_TIME_S,
     END_MARGIN_S,
     PAPER_SCENARIO,
     Scenario,
+    check_sampling_feasible,
     parse_scenario,
     sample_case,
     sample_random,
 )
 from .sensors import OBSERVATION_SIZE, Sensors
+from .soundness import PhysicsGuard, check_integrable
 from .target import TargetMotion
-from .task import CaptureTask, RewardWeights
+from .task import REWARD_MODES, CaptureTask, RewardWeights
 from .world import RobotWorld
 
 SCENARIO_MODES = ("paper", "A", "B", "C", "D", "random")
+
+
+def check_seed(seed: object) -> int | None:
+    """``None`` or a non-negative integer (numpy integers included) as a plain int; else a clear error."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise InputTypeError(f"reset seed must be None or a non-negative integer, got {short_repr(seed)}")
+    if int(seed) < 0:  # numpy's SeedSequence takes any non-negative int, however large
+        raise ValueError(f"reset seed={short_repr(seed)} is outside the allowed range [0, inf)")
+    return int(seed)
 RESET_OPTION_KEYS = ("scenario",)
 PATH_PREVIEW_STEP_S = 0.5  # sampling of the nominal target path (case test and drawing)
 TURN_TORQUE_SHARE = 2.0 / 3.0  # samplers budget base turns at this share of the wheel torque
@@ -57,7 +70,8 @@ class SpaceCaptureEnv(gym.Env):
     ## Action Space
 
     ``Box(-1, 1, (3,), float32)``; finite values outside [−1, 1] are clipped,
-    NaN/inf or a wrong shape raises ``ValueError``.
+    NaN/inf or a wrong shape raises ``ValueError``, a non-real dtype (bool,
+    complex, string, datetime, object) ``TypeError``.
 
     | idx | ``control_mode="torque"`` (default)          | ``control_mode="rate"``               |
     |-----|----------------------------------------------|---------------------------------------|
@@ -66,7 +80,12 @@ class SpaceCaptureEnv(gym.Env):
     | 2   | joint 2 torque, × 10 N·m                     | joint 2 rate command, × 0.1 rad/s     |
 
     The scales are ``ActuatorLimits`` (``limits=`` keyword).  Motors are speed
-    limited too: joints at 0.1 rad/s, the wheel at its 12 N·m·s capacity.
+    limited too: joints at 0.1 rad/s, the wheel at its 12 N·m·s capacity.  A
+    governor in each motor brakes with up to the actuator's full torque at its
+    speed limit, whatever was commanded (0 included), so a joint driven only
+    by the base's reaction also stays within it; and joints approach their
+    ±170° stops softly (the speed toward a stop falls with the distance to
+    it), so they never strike them (``spacecapture_env.world``).
 
     ## Observation Space
 
@@ -110,9 +129,9 @@ class SpaceCaptureEnv(gym.Env):
     ## Starting State
 
     The robot at rest with its centre of mass at the origin, zero linear and
-    angular momentum.  ``-Paper-v0``: θ0 = 120°, Θ = [150°, −90°], target from
+    angular momentum.  ``-Paper-v1``: θ0 = 120°, Θ = [150°, −90°], target from
     (−4, −1) m at (0.0495, 0.0495) m/s (paper eqs 57–60) — only the sensor
-    noise is random.  ``-CaseA/B/C-v0``: base attitude uniform, θ1 uniform
+    noise is random.  ``-CaseA/B/C-v1``: base attitude uniform, θ1 uniform
     within 10° of its limits, |θ2| ∈ [30°, 150°] with a random sign, and a
     straight path at 0.03–0.08 m/s whose case, over the episode, is the named
     one (kept 0.1 m clear of every workspace boundary), starting ≥ 0.3 m
@@ -120,7 +139,7 @@ class SpaceCaptureEnv(gym.Env):
     later when the base must turn far: never sooner than the wheel's fastest
     rest-to-rest turn (at 2/3 of its torque) to the path's optimal rendezvous
     attitude plus 25 s, and at least 40 s before the time limit.
-    ``-Random-v0``: 25 % each A, B, C lines, 15 % arcs (0.1–0.5 °/s turn,
+    ``-Random-v1``: 25 % each A, B, C lines, 15 % arcs (0.1–0.5 °/s turn,
     1e-4 m/s² random accelerations), 10 % Case D.  ``reset(options={"scenario":
     {...}})`` poses any scenario (``spacecapture_env.scenario``).
 
@@ -139,7 +158,7 @@ class SpaceCaptureEnv(gym.Env):
 
     ## Arguments
 
-    ``gym.make("SpaceCapture-v0", scenario="paper" | "A" | "B" | "C" | "D" |
+    ``gym.make("SpaceCapture-v1", scenario="paper" | "A" | "B" | "C" | "D" |
     "random" | dict, control_mode="torque" | "rate", decision_rate_hz=20.0,
     physics_substep_s=0.0025, time_limit_s=120.0, capture_tolerance_m=0.01,
     capture_speed_max_m_s=0.02, target_radius_m=0.05, reward_mode="dense",
@@ -147,12 +166,26 @@ class SpaceCaptureEnv(gym.Env):
     render_mode=None, render_size=(600, 600))``.  ``robot``, ``limits``,
     ``sensor_noise`` and ``reward_weights`` are dicts of ``RobotParams``,
     ``ActuatorLimits``, ``SensorNoise`` and ``RewardWeights`` fields; unknown
-    keys and out-of-range values raise ``ValueError``.  When changing
-    ``time_limit_s`` through ``gym.make`` pass
-    ``max_episode_steps = time_limit_s × decision_rate_hz`` as well.
+    keys and out-of-range values raise ``ValueError``.  Beyond each field's
+    range, robots the physics solver cannot integrate soundly at the chosen
+    ``physics_substep_s`` are refused with a ``ValueError`` naming the rule
+    (``spacecapture_env.soundness.check_integrable``: link and base radii of
+    gyration, arm-to-base mass ratio, sub-steps to reach a speed limit, joints
+    and wheel strong enough to carry what they drive); should a step still
+    leave physical bounds (non-finite state, momentum drift 100× the bound,
+    governors overrun), it raises ``UnsoundPhysicsError`` (a ``ValueError``)
+    instead of returning inf/NaN.  When changing ``time_limit_s`` through
+    ``gym.make`` pass ``max_episode_steps = time_limit_s × decision_rate_hz``
+    as well.
 
     ## Version History
 
+    * v1: motors with speed governors braking at full torque (v0's joints
+      commanded 0 were free and reached 0.59 rad/s under the wheel's
+      reaction); soft approach to the joint stops (v0's stop impacts injected
+      ≈ 1–4e-6 N·m·s of angular momentum each); parameter combinations the
+      solver cannot integrate refused; ``info["relative_speed"]`` a float from
+      reset (v0: ``None`` at reset).
     * v0: initial release.
     """
 
@@ -176,17 +209,30 @@ class SpaceCaptureEnv(gym.Env):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (600, 600),
     ) -> None:
-        check_range("SpaceCaptureEnv", "decision_rate_hz", decision_rate_hz, 1.0, 100.0, "Hz")
-        check_range("SpaceCaptureEnv", "physics_substep_s", physics_substep_s, 1e-4, 0.01, "s")
-        check_range("SpaceCaptureEnv", "time_limit_s", time_limit_s, 1.0, 3600.0, "s")
-        check_range("SpaceCaptureEnv", "capture_tolerance_m", capture_tolerance_m, 1e-4, 0.5, "m")
-        check_range("SpaceCaptureEnv", "capture_speed_max_m_s", capture_speed_max_m_s, 1e-4, 1.0, "m/s")
-        check_range("SpaceCaptureEnv", "target_radius_m", target_radius_m, 0.005, 0.5, "m")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        from .rendering import check_render_size  # rendering.py imports pygame only inside Renderer
+
+        # Each check returns the value as a float (or the choice itself): only checked values are used below.
+        own = "SpaceCaptureEnv"
+        decision_rate_hz = check_range(own, "decision_rate_hz", decision_rate_hz, 1.0, 100.0, "Hz")
+        physics_substep_s = check_range(own, "physics_substep_s", physics_substep_s, 1e-4, 0.01, "s")
+        time_limit_s = check_range(own, "time_limit_s", time_limit_s, 1.0, 3600.0, "s")
+        capture_tolerance_m = check_range(own, "capture_tolerance_m", capture_tolerance_m, 1e-4, 0.5, "m")
+        capture_speed_max_m_s = check_range(own, "capture_speed_max_m_s", capture_speed_max_m_s, 1e-4, 1.0, "m/s")
+        target_radius_m = check_range(own, "target_radius_m", target_radius_m, 0.005, 0.5, "m")
+        control_mode = check_choice(own, "control_mode", control_mode, CONTROL_MODES)
+        reward_mode = check_choice(own, "reward_mode", reward_mode, REWARD_MODES)
+        if render_mode is not None:
+            check_choice(own, "render_mode", render_mode, tuple(self.metadata["render_modes"]))
+        if isinstance(scenario, str):
+            check_choice(own, "scenario", scenario, SCENARIO_MODES)
+        elif not isinstance(scenario, Mapping):
+            raise InputTypeError(
+                f"{own}.scenario must be one of {SCENARIO_MODES} or a scenario dict, got "
+                f"{type(scenario).__name__} {short_repr(scenario)}"
+            )
         self.metadata = {"render_modes": ["human", "rgb_array"], "render_fps": decision_rate_hz}
         self.render_mode = render_mode
-        self.render_size = tuple(render_size)
+        self.render_size = check_render_size(render_size)
 
         self.robot_params = from_mapping(RobotParams, robot, "robot")
         self.limits = from_mapping(ActuatorLimits, limits, "limits")
@@ -214,8 +260,12 @@ class SpaceCaptureEnv(gym.Env):
             self._fixed_scenario = parse_scenario(scenario, self.limits)
 
         self.physics_substep = float(physics_substep_s)
+        check_integrable(self.robot_params, self.limits, self.physics_substep)
+        self._guard = PhysicsGuard(self.robot_params, self.limits)
         self.control_mode = control_mode
         self._build_world()
+        if self._fixed_scenario is None:  # a robot, limits or time limit that leave a case no paths fail now
+            check_sampling_feasible(self._scenario_mode, self.vm, self.limits, self.time_limit_s, self._turn_time)
         self.sensors = Sensors(self.noise, self.limits.wheel_momentum_max)
         self.task = CaptureTask(
             self.reward_weights,
@@ -244,8 +294,9 @@ class SpaceCaptureEnv(gym.Env):
 
     # --- gymnasium API -----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        super().reset(seed=seed)
-        options = options or {}
+        super().reset(seed=check_seed(seed))
+        if options is None:
+            options = {}
         reject_unknown_keys("reset options", options, RESET_OPTION_KEYS)
         if "scenario" in options:
             scenario = parse_scenario(options["scenario"], self.limits)
@@ -263,6 +314,12 @@ class SpaceCaptureEnv(gym.Env):
         # The wheel takes up whatever momentum initial rates would give: total momentum stays zero.
         q = (scenario.base_attitude, *scenario.joint_angles)
         wheel_momentum = -self.model.angular_momentum(q, (scenario.base_rate, *scenario.joint_rates), 0.0)
+        if abs(wheel_momentum) > self.limits.wheel_momentum_max:
+            raise ValueError(
+                f"scenario base_rate_deg_s / joint_rates_deg_s need {abs(wheel_momentum):.3g} N·m·s of wheel "
+                f"momentum to keep the total at zero, beyond limits.wheel_momentum_max="
+                f"{self.limits.wheel_momentum_max!r} N·m·s: start slower or with a bigger wheel"
+            )
         self.world.set_state(
             scenario.base_attitude, scenario.joint_angles, scenario.base_rate, scenario.joint_rates, wheel_momentum
         )
@@ -273,10 +330,11 @@ class SpaceCaptureEnv(gym.Env):
         self._steps = 0
         self._status = "running"
         sensed = self.world.sense()
-        tp = self.target.position
+        tp, tv = self.target.position, self.target.velocity
         self._distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
+        rel_speed = math.hypot(tv[0] - sensed[9], tv[1] - sensed[10])
         obs = self.sensors.observe(sensed, tp, self.np_random)
-        info = self._info(sensed, None, dict.fromkeys(self._term_names, 0.0), None)
+        info = self._info(sensed, None, dict.fromkeys(self._term_names, 0.0), rel_speed)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -297,6 +355,7 @@ class SpaceCaptureEnv(gym.Env):
         self._t = self._steps * self.decision_period  # a product, not a running sum: no drift
 
         sensed = self.world.sense()
+        self._guard.check(sensed, self._t)
         tp, tv = self.target.position, self.target.velocity
         distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
         rel_speed = math.hypot(tv[0] - sensed[9], tv[1] - sensed[10])
@@ -364,7 +423,7 @@ class SpaceCaptureEnv(gym.Env):
         sensed: tuple[float, ...],
         reason: str | None,
         terms: Mapping[str, float],
-        relative_speed: float | None,
+        relative_speed: float,
     ) -> dict[str, Any]:
         info: dict[str, Any] = {
             "is_success": reason == "captured",

@@ -38,12 +38,12 @@ from .config import spec, validate_fields
 class RobotParams:
     """Mass properties and geometry of the free-floating robot (Table 1 plus wheel rotor)."""
 
-    base_mass: float = spec(400.0, 1.0, 1e5, "kg", "base + wheel assembly mass (Table 1: 400)")
-    base_inertia: float = spec(30.0, 0.1, 1e5, "kg·m²", "base + wheel locked inertia (Table 1: 30)")
-    base_to_joint1: float = spec(0.5, 0.05, 5.0, "m", "b0: base CoM to joint 1 along the base x axis")
+    base_mass: float = spec(400.0, 10.0, 1e4, "kg", "base + wheel assembly mass (Table 1: 400)")
+    base_inertia: float = spec(30.0, 0.1, 1e4, "kg·m²", "base + wheel locked inertia (Table 1: 30)")
+    base_to_joint1: float = spec(0.5, 0.05, 1.0, "m", "b0: base CoM to joint 1 along the base x axis")
     base_half_size: float = spec(0.5, 0.05, 5.0, "m", "half side of the square base (collision and drawing)")
-    link_masses: tuple[float, float] = spec((10.0, 10.0), 0.01, 1e4, "kg", "m1, m2")
-    link_inertias: tuple[float, float] = spec((1.2, 1.2), 1e-4, 1e4, "kg·m²", "I1, I2 about each link CoM")
+    link_masses: tuple[float, float] = spec((10.0, 10.0), 0.1, 1e3, "kg", "m1, m2")
+    link_inertias: tuple[float, float] = spec((1.2, 1.2), 1e-4, 1e3, "kg·m²", "I1, I2 about each link CoM")
     joint_to_com: tuple[float, float] = spec((0.5, 0.5), 0.01, 5.0, "m", "a1, a2: joint i to CoM of link i")
     com_to_next: tuple[float, float] = spec((0.5, 0.5), 0.01, 5.0, "m", "b1, b2: link i CoM to joint i+1 (or gripper)")
     link_radius: float = spec(0.04, 0.001, 0.5, "m", "half thickness of a link (collision and drawing)")
@@ -75,10 +75,10 @@ class RobotParams:
 class ActuatorLimits:
     """Torque, speed, momentum and angle limits of the wheel and the joints."""
 
-    wheel_torque_max: float = spec(1.0, 1e-4, 100.0, "N·m", "reaction wheel maximum torque")
-    wheel_momentum_max: float = spec(12.0, 1e-3, 1e4, "N·m·s", "wheel momentum capacity, relative to base")
-    joint_torque_max: tuple[float, float] = spec((10.0, 10.0), 1e-3, 1e4, "N·m", "joint torque limits")
-    joint_rate_max: tuple[float, float] = spec((0.1, 0.1), 1e-3, 10.0, "rad/s", "joint motor speed limits")
+    wheel_torque_max: float = spec(1.0, 1e-3, 100.0, "N·m", "reaction wheel maximum torque")
+    wheel_momentum_max: float = spec(12.0, 1e-2, 1e3, "N·m·s", "wheel momentum capacity, relative to base")
+    joint_torque_max: tuple[float, float] = spec((10.0, 10.0), 1e-2, 100.0, "N·m", "joint torque limits")
+    joint_rate_max: tuple[float, float] = spec((0.1, 0.1), 1e-2, 1.0, "rad/s", "joint motor speed limits")
     joint_angle_min_deg: tuple[float, float] = spec((-170.0, -170.0), -180.0, 180.0, "deg", "θ1, θ2 lower limits")
     joint_angle_max_deg: tuple[float, float] = spec((170.0, 170.0), -180.0, 180.0, "deg", "θ1, θ2 upper limits")
     base_rate_max: float = spec(0.05, 1e-4, 1.0, "rad/s", "largest base rate a rate command may ask for")

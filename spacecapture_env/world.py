@@ -8,13 +8,23 @@ Design choices, each measured (see README, "Physics validation"):
   held torques at 2.5 ms sub-steps: 6–30× the drift without it).  Without
   it the end effector stays within 0.06 mm of the independent model over
   60 s and |L| below 2.2e-6 N·m·s.
-* Actuators are ``SimpleMotor`` constraints set once per decision: with
-  ``max_force = |τ|`` and a target rate of opposite sign at the actuator's
-  speed limit, the solver applies exactly τ every sub-step until the speed
-  limit is reached, and then only what holds that speed.  That *is* a
-  torque- and speed-limited motor — the wheel can never spin past its
-  momentum capacity and the joints never past their rate limits — at no
-  Python cost per sub-step.
+* Each actuator is a :class:`GovernedMotor`: a torque source with a speed
+  governor, made of two ``SimpleMotor`` constraints on the same axis, set
+  once per decision (no Python cost per sub-step).  One drives toward +ω_max
+  with (τ_max + τ)/2, the other toward −ω_max with (τ_max − τ)/2: inside the
+  speed band both saturate and the joint receives exactly τ; at a speed limit
+  the pair brakes with up to the actuator's full torque τ_max, whatever τ
+  was commanded (0 included).  So the joints never exceed their rate limits
+  and the wheel never its momentum capacity, also when the arm is driven by
+  the base's reaction rather than by its own motor.
+* Joint stops are approached softly: before each command the governor's
+  speed bound toward a stop is cut to (distance to the stop) / (2 × decision
+  period), so a joint closes at most half its remaining distance per decision
+  and never strikes the stop (the software limits of real arms).  The
+  ``RotaryLimitJoint`` stops behind them act only if a joint's torque cannot
+  brake in time.  Hard impacts at 0.1 rad/s injected 1–4e-6 N·m·s of angular
+  momentum each (the iterative solver does not converge within an impact) and
+  let joints overshoot their speed limit by 25 %; the soft approach removes both.
 * The target is a kinematic body with a *sensor* shape: its overlaps are
   reported but produce no contact impulse, so a collision can never inject
   momentum into the robot; the task ends the episode on it instead.
@@ -22,6 +32,7 @@ Design choices, each measured (see README, "Physics validation"):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -37,10 +48,90 @@ from .dynamics import FreeFloatingModel
 from .params import ActuatorLimits, RobotParams
 
 SOLVER_ITERATIONS = 15
+# Soft stops: the time constant of a joint's approach to a stop is at least this many decision periods
+# (so it closes at most half the remaining distance per decision) and at least this many times the
+# joint's worst-case braking time from its speed limit at full torque (so braking never comes too late).
+SOFT_STOP_PERIODS = 2.0
+SOFT_STOP_BRAKE_MARGIN = 2.0
+STOP_INERTIA_GRID = 73  # θ2 samples (5° apart over ±180°) for the largest joint inertia
+
+
+@functools.lru_cache(maxsize=64)
+def stop_brake_times(params: RobotParams, limits: ActuatorLimits) -> tuple[float, float]:
+    """Each joint's braking time from its speed limit at full torque, with the arm's largest inertia (s).
+
+    The bound uses the joint's locked inertia M_ii (the other joints held), the
+    largest over the elbow angle: an upper bound on what the governor must stop.
+    """
+    model = FreeFloatingModel.from_params(params)
+    elbow = np.linspace(-math.pi, math.pi, STOP_INERTIA_GRID)
+    inertia = np.max([np.diag(model.relative_mass_matrix((0.0, 0.0, th2)))[1:] for th2 in elbow], axis=0)
+    return tuple(  # type: ignore[return-value]
+        SOFT_STOP_BRAKE_MARGIN * limits.joint_rate_max[i] * float(inertia[i]) / limits.joint_torque_max[i]
+        for i in range(2)
+    )
 ROBOT_GROUP = 1  # shapes in one group never collide with each other (no self-collision)
 COLLISION_TYPE_ROBOT = 1
 COLLISION_TYPE_GRIPPER = 2
 COLLISION_TYPE_TARGET = 3
+
+
+class GovernedMotor:
+    """A torque- and speed-limited actuator between bodies ``a`` and ``b`` (torque acts on b, −torque on a).
+
+    Two ``SimpleMotor`` constraints on one axis.  A ``SimpleMotor`` enforces
+    ω_b − ω_a = −rate with at most ``max_force``: ``_up`` aims at the upper
+    speed bound and ``_down`` at the lower one.  With forces (τ_max ± τ)/2 both
+    saturate inside the speed band, so the net torque is exactly τ; at a bound
+    the pair holds the speed with anything in [−τ_max, τ] (resp. [τ, τ_max]):
+    a governor braking with up to the full torque.  The bounds are ±ω_max,
+    narrowed near a joint stop by the world.  All values SI (N·m, rad/s).
+
+    Commands are stored by :meth:`hold_torque` / :meth:`track_rate` and take
+    effect at :meth:`apply`, which the world calls once per physics step call.
+    """
+
+    def __init__(self, a: pymunk.Body, b: pymunk.Body, torque_max: float, rate_max: float) -> None:
+        self.torque_max = float(torque_max)
+        self.rate_max = float(rate_max)
+        self._up = pymunk.SimpleMotor(a, b, 0.0)
+        self._down = pymunk.SimpleMotor(a, b, 0.0)
+        self.constraints = (self._up, self._down)
+        self._tracking, self._command = False, 0.0
+        self.apply(-self.rate_max, self.rate_max)
+
+    def hold_torque(self, torque: float) -> None:
+        """Hold ``torque`` (N·m, clipped to ±τ_max) from the next :meth:`apply` on."""
+        self._tracking, self._command = False, min(max(torque, -self.torque_max), self.torque_max)
+
+    def track_rate(self, rate: float) -> None:
+        """Track the relative rate ``rate`` (rad/s, within the speed bounds) with the full torque."""
+        self._tracking, self._command = True, float(rate)
+
+    def apply(self, lower: float, upper: float) -> None:
+        """Set the constraints for the stored command under speed bounds lower ≤ 0 ≤ upper (rad/s)."""
+        lower, upper = max(min(lower, 0.0), -self.rate_max), min(max(upper, 0.0), self.rate_max)
+        tau = self._command
+        if self._tracking:
+            up = (self.torque_max, -min(max(tau, lower), upper))
+            down = (0.0, -lower)
+        else:
+            up = (0.5 * (self.torque_max + tau), -upper)
+            down = (0.5 * (self.torque_max - tau), -lower)
+        if _cp is not None:
+            _cp.cpConstraintSetMaxForce(self._up._constraint, up[0])
+            _cp.cpSimpleMotorSetRate(self._up._constraint, up[1])
+            _cp.cpConstraintSetMaxForce(self._down._constraint, down[0])
+            _cp.cpSimpleMotorSetRate(self._down._constraint, down[1])
+            return
+        self._up.max_force, self._up.rate = up
+        self._down.max_force, self._down.rate = down
+
+    def get_state(self) -> tuple[bool, float]:
+        return (self._tracking, self._command)
+
+    def set_state(self, state: tuple[bool, float]) -> None:
+        self._tracking, self._command = state
 
 
 class RobotWorld:
@@ -67,9 +158,6 @@ class RobotWorld:
         self._build_target(target_radius)
         self.collided = False
         self.space.on_collision(COLLISION_TYPE_ROBOT, COLLISION_TYPE_TARGET, begin=self._on_robot_hits_target)
-        # Speed limits of the motors, as target rates (rad/s) of each actuator.
-        self._wheel_rate_limit = limits.wheel_momentum_max / params.wheel_rotor_inertia
-        self._joint_rate_limits = limits.joint_rate_max
         bodies = (*self.bodies, self.wheel)
         self._mass_table = tuple((bd._body if _cp is not None else bd, bd.mass, bd.moment) for bd in bodies)
         self._total_mass = sum(bd.mass for bd in bodies)
@@ -90,7 +178,7 @@ class RobotWorld:
             for name in self._DYNAMIC_BODIES
             for bd in (getattr(self, name),)
         }
-        motors = [(m.max_force, m.rate) for m in self.motors]
+        motors = [m.get_state() for m in self.motors]
         return {
             "args": (self.params, self.limits, self.substep, self.target_shape.radius),
             "bodies": bodies,
@@ -103,8 +191,8 @@ class RobotWorld:
         for name, (pos, vel, angle, rate) in state["bodies"].items():
             bd = getattr(self, name)
             bd.position, bd.velocity, bd.angle, bd.angular_velocity = pos, vel, angle, rate
-        for motor, (max_force, rate) in zip(self.motors, state["motors"], strict=True):
-            motor.max_force, motor.rate = max_force, rate
+        for motor, motor_state in zip(self.motors, state["motors"], strict=True):
+            motor.set_state(motor_state)
         self.collided = state["collided"]
         self.space.reindex_shapes_for_body(self.base)
 
@@ -137,14 +225,19 @@ class RobotWorld:
         lo, hi = self.limits.joint_angle_min, self.limits.joint_angle_max
         self.limit1 = pymunk.RotaryLimitJoint(self.base, self.link1, lo[0], hi[0])
         self.limit2 = pymunk.RotaryLimitJoint(self.link1, self.link2, lo[1], hi[1])
-        self.wheel_motor = pymunk.SimpleMotor(self.base, self.wheel, 0.0)
-        self.joint1_motor = pymunk.SimpleMotor(self.base, self.link1, 0.0)
-        self.joint2_motor = pymunk.SimpleMotor(self.link1, self.link2, 0.0)
+        lim = self.limits
+        # The wheel's speed limit is its momentum capacity, as a rotor rate relative to the base.
+        self.wheel_motor = GovernedMotor(
+            self.base, self.wheel, lim.wheel_torque_max, lim.wheel_momentum_max / p.wheel_rotor_inertia
+        )
+        self.joint1_motor = GovernedMotor(self.base, self.link1, lim.joint_torque_max[0], lim.joint_rate_max[0])
+        self.joint2_motor = GovernedMotor(self.link1, self.link2, lim.joint_torque_max[1], lim.joint_rate_max[1])
         self.motors = (self.wheel_motor, self.joint1_motor, self.joint2_motor)
-        for motor in self.motors:
-            motor.max_force = 0.0
+        self._stop_angles = (lo, hi)
+        self._stop_brake_times = stop_brake_times(p, lim)
         self.space.add(self.base, self.wheel, self.link1, self.link2, *shapes)
-        self.space.add(self.pivot1, self.pivot2, self.wheel_axle, self.limit1, self.limit2, *self.motors)
+        self.space.add(self.pivot1, self.pivot2, self.wheel_axle, self.limit1, self.limit2)
+        self.space.add(*(c for motor in self.motors for c in motor.constraints))
         self.bodies = (self.base, self.link1, self.link2)
 
     def _build_target(self, radius: float) -> None:
@@ -192,7 +285,7 @@ class RobotWorld:
         self.wheel.angle = 0.0
         self.wheel.angular_velocity = base_rate + wheel_momentum / self.params.wheel_rotor_inertia
         for motor in self.motors:
-            motor.max_force = 0.0
+            motor.hold_torque(0.0)
         self.collided = False
         self.space.reindex_shapes_for_body(self.base)
 
@@ -206,37 +299,39 @@ class RobotWorld:
         self.target.velocity = (float(velocity[0]), float(velocity[1]))
 
     # --- actuation ----------------------------------------------------------------
-    @staticmethod
-    def _apply(motor: pymunk.SimpleMotor, torque: float, rate_limit: float) -> None:
-        # The motor enforces ω_b − ω_a = −rate: a rate of sign opposite to τ at the
-        # speed limit makes it push with exactly |τ| until that limit is reached.
-        rate = -rate_limit if torque >= 0.0 else rate_limit
-        if _cp is not None:
-            _cp.cpConstraintSetMaxForce(motor._constraint, abs(torque))
-            _cp.cpSimpleMotorSetRate(motor._constraint, rate)
-            return
-        motor.max_force = abs(torque)
-        motor.rate = rate
-
     def set_torques(self, wheel_torque_on_base: float, joint_torques: Sequence[float]) -> None:
-        """Hold actuator torques (N·m) until changed; callers clip them to the limits."""
-        # The wheel motor's body b is the rotor: it receives −τ_base.
-        self._apply(self.wheel_motor, -wheel_torque_on_base, self._wheel_rate_limit)
-        self._apply(self.joint1_motor, joint_torques[0], self._joint_rate_limits[0])
-        self._apply(self.joint2_motor, joint_torques[1], self._joint_rate_limits[1])
+        """Hold actuator torques (N·m, clipped to the limits) until changed, under the speed governors."""
+        self.wheel_motor.hold_torque(-wheel_torque_on_base)  # the rotor receives −τ_base
+        self.joint1_motor.hold_torque(joint_torques[0])
+        self.joint2_motor.hold_torque(joint_torques[1])
 
     def set_joint_rate_commands(self, joint_rates: Sequence[float]) -> None:
         """Let the joint motors track relative rates (rad/s) with their full torque (rate-command mode)."""
-        for motor, rate, tau_max in zip(
-            (self.joint1_motor, self.joint2_motor), joint_rates, self.limits.joint_torque_max, strict=True
-        ):
-            motor.max_force = tau_max
-            motor.rate = -rate
+        self.joint1_motor.track_rate(joint_rates[0])
+        self.joint2_motor.track_rate(joint_rates[1])
+
+    def _apply_commands(self, duration: float) -> None:
+        # Speed bound toward a stop = distance / time constant: an exponential approach (module docstring).
+        if _cp is not None:
+            get_angle = _cp.cpBodyGetAngle
+            a0, a1, a2 = (get_angle(ptr) for ptr, _, _ in self._mass_table[:3])
+        else:
+            a0, a1, a2 = (body.angle for body in self.bodies)
+        th1, th2 = a1 - a0, a2 - a1
+        (lo1, lo2), (hi1, hi2) = self._stop_angles
+        brake1, brake2 = self._stop_brake_times
+        k1 = 1.0 / max(SOFT_STOP_PERIODS * duration, brake1)
+        k2 = 1.0 / max(SOFT_STOP_PERIODS * duration, brake2)
+        wheel = self.wheel_motor
+        wheel.apply(-wheel.rate_max, wheel.rate_max)
+        self.joint1_motor.apply((lo1 - th1) * k1, (hi1 - th1) * k1)
+        self.joint2_motor.apply((lo2 - th2) * k2, (hi2 - th2) * k2)
 
     def step(self, duration: float) -> None:
         """Advance the physics by ``duration`` seconds in fixed sub-steps."""
         n = max(1, round(duration / self.substep))
         h = duration / n
+        self._apply_commands(duration)
         if self._fast is None:
             for _ in range(n):
                 self.space.step(h)

@@ -49,7 +49,7 @@ def test_end_effector_matches_eq14_after_set_state(params, limits, vm, config):
     np.testing.assert_allclose(sensed[:4], [th0, 0.0, th1, th2], atol=1e-12)
 
 
-@pytest.mark.parametrize(("env_id", "seed"), [("SpaceCapture-Paper-v0", 0), ("SpaceCapture-Random-v0", 1)])
+@pytest.mark.parametrize(("env_id", "seed"), [("SpaceCapture-Paper-v1", 0), ("SpaceCapture-Random-v1", 1)])
 def test_end_effector_matches_eq14_under_random_torques(vm, env_id, seed):
     env = gym.make(env_id)
     _, info = env.reset(seed=seed)
@@ -134,14 +134,14 @@ def test_world_angular_momentum_reading_matches_model(params, limits, model):
 
 def test_reset_with_initial_rates_has_zero_momentum(paper_scenario):
     paper_scenario.update(base_rate_deg_s=1.0, joint_rates_deg_s=[2.0, -1.0])
-    env = gym.make("SpaceCapture-v0")
+    env = gym.make("SpaceCapture-v1")
     _, info = env.reset(seed=0, options={"scenario": paper_scenario})
     assert info["base_rate"] == pytest.approx(math.radians(1.0))
     assert abs(info["angular_momentum"]) < 1e-9
 
 
 # --- conservation in the env ---------------------------------------------------------------------
-@pytest.mark.parametrize(("env_id", "seed"), [("SpaceCapture-Paper-v0", 0), ("SpaceCapture-CaseB-v0", 0)])
+@pytest.mark.parametrize(("env_id", "seed"), [("SpaceCapture-Paper-v1", 0), ("SpaceCapture-CaseB-v1", 0)])
 def test_momentum_and_com_conserved_under_random_torques(env_id, seed):
     """60 s of random held torques (hitting the speed limits and joint stops): nothing external acts."""
     env = gym.make(env_id)
