@@ -15,9 +15,14 @@ from typing import Any
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
+from .config import InputTypeError, short_repr
+
 Point = tuple[float, float]
 
 _MIN_PIXELS = 64
+# Largest canvas side: a 4096² RGB frame is 48 MiB; pygame itself fails somewhere above 16384.
+_MAX_PIXELS = 4096
+RENDER_SIZE_RANGE_PX = (_MIN_PIXELS, _MAX_PIXELS)
 
 _BACKGROUND = (246, 246, 242)
 _AXIS = (224, 224, 218)
@@ -78,9 +83,30 @@ class Snapshot:
 
 
 def _check_size(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < _MIN_PIXELS:
-        raise ValueError(f"{name} must be an int >= {_MIN_PIXELS} (pixels), got {value!r}")
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, (int, np.integer))
+        or not _MIN_PIXELS <= value <= _MAX_PIXELS
+    ):
+        raise ValueError(f"{name} must be an int in [{_MIN_PIXELS}, {_MAX_PIXELS}] (pixels), got {value!r}")
     return int(value)
+
+
+def check_render_size(render_size: Any) -> tuple[int, int]:
+    """``render_size`` as ``(width, height)`` ints in ``RENDER_SIZE_RANGE_PX``, or an error naming it.
+
+    Checked when the env is made, not at the first ``render()``, where pygame
+    would fail on a huge canvas with its own ``pygame.error``.
+    """
+    expected = f"a (width, height) pair of ints in [{_MIN_PIXELS}, {_MAX_PIXELS}] pixels"
+    if not isinstance(render_size, (tuple, list, np.ndarray)) or len(render_size) != 2:
+        raise InputTypeError(f"SpaceCaptureEnv.render_size must be {expected}, got {short_repr(render_size)}")
+    for v in render_size:
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+            raise InputTypeError(f"SpaceCaptureEnv.render_size must be {expected}, got {short_repr(render_size)}")
+        if not _MIN_PIXELS <= v <= _MAX_PIXELS:
+            raise ValueError(f"SpaceCaptureEnv.render_size must be {expected}, got {short_repr(render_size)}")
+    return int(render_size[0]), int(render_size[1])
 
 
 class Renderer:

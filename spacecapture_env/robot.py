@@ -11,7 +11,8 @@ Two control modes, chosen by the env's ``control_mode`` keyword:
   with H_b the base's locked inertia including the arm (from the dynamics model).
 
 Out-of-range finite actions are clipped to [−1, 1]; NaN, infinite or
-wrong-shaped actions raise ``ValueError``.
+wrong-shaped actions raise ``ValueError``, non-real ones (bool, complex,
+string, object dtypes) ``TypeError`` (see :func:`validate_action`).
 """
 
 from __future__ import annotations
@@ -20,19 +21,55 @@ import math
 
 import numpy as np
 
+from .config import InputTypeError, short_repr
 from .dynamics import FreeFloatingModel
 from .params import ActuatorLimits
 from .world import RobotWorld
 
 CONTROL_MODES = ("torque", "rate")
 BASE_RATE_TIME_CONSTANT_S = 0.5  # rate loop time constant: well above the 0.05 s decision period
+ACTION_EXPECTED = "a float array of shape (3,) (e.g. np.float32, entries clipped to [-1, 1])"
+REAL_DTYPE_KINDS = "fiu"  # numpy dtype kinds of real numbers: float, signed int, unsigned int
+DTYPE_KIND_NAMES = {
+    "b": "boolean",
+    "c": "complex",
+    "U": "string",
+    "S": "bytes",
+    "M": "datetime",
+    "m": "timedelta",
+    "O": "Python objects: None, nested or ragged lists, or ints beyond 64 bits",
+    "V": "structured",
+}
+
+
+def _action_type_error(action: object, detail: str) -> InputTypeError:
+    return InputTypeError(f"action must be {ACTION_EXPECTED}, got {detail}: {short_repr(action)}")
 
 
 def validate_action(action: object) -> tuple[float, float, float]:
-    """Action clipped to [−1, 1]³ as three floats, or ``ValueError`` naming what is wrong."""
-    a = np.asarray(action, dtype=np.float64)
+    """Action clipped to [−1, 1]³ as three floats; ``TypeError``/``ValueError`` naming what is wrong.
+
+    Accepted: anything ``numpy.asarray`` turns into a real (float or integer)
+    array of shape (3,) — lists, tuples, arrays of any float or int dtype,
+    objects with ``__array__``.  Rejected with :class:`InputTypeError`: bool,
+    complex, string, datetime and object dtypes (``None``, ragged or huge-int
+    entries); with ``ValueError``: a wrong shape or a NaN/infinite entry.
+    """
+    # Hot path (every step): an ndarray skips asarray; a dtype-kind test and a shape test are ~0.1 µs.
+    if type(action) is np.ndarray:
+        a = action
+    else:
+        try:
+            a = np.asarray(action)
+        except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting, a failing __array__, ...
+            raise _action_type_error(action, f"something numpy cannot read as an array ({exc})") from None
+    kind = a.dtype.kind
+    if kind not in REAL_DTYPE_KINDS:
+        raise _action_type_error(action, f"dtype {a.dtype} ({DTYPE_KIND_NAMES.get(kind, 'not a real number')})")
     if a.shape != (3,):
-        raise ValueError(f"action must have shape (3,), got shape {a.shape}")
+        raise ValueError(f"action must be {ACTION_EXPECTED}, got shape {a.shape}")
+    if kind != "f":
+        a = a.astype(np.float64)  # ints are fine, but the physics is fed floats
     a0, a1, a2 = a.tolist()
     # x - x is 0.0 only for finite x (NaN and ±inf give NaN): one cheap test for all three.
     if (a0 - a0) + (a1 - a1) + (a2 - a2) != 0.0:

@@ -11,9 +11,10 @@ A scenario is a plain dict (so it can come from YAML, JSON or
                 "turn_rate_deg_s": 0.0,     # arc only: rate at which the velocity turns (deg/s)
                 "accel_std_m_s2": 0.0}}     # optional random acceleration (m/s², per axis)
 
-Optional keys: ``base_rate_deg_s`` and ``joint_rates_deg_s`` (initial rates;
-default at rest — momentum is still zero because the CoM is placed at rest
-and the wheel takes up the rest).  :func:`parse_scenario` validates it and
+Optional keys: ``base_rate_deg_s`` and ``joint_rates_deg_s`` (initial rates,
+within ``limits.base_rate_max`` and ``limits.joint_rate_max``; default at
+rest — momentum is still zero because the CoM is placed at rest and the wheel
+takes up the rest).  :func:`parse_scenario` validates it and
 names the key and range of anything wrong.
 
 The samplers draw robot states and straight paths whose *capture case*
@@ -37,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from .config import check_range, reject_unknown_keys
+from .config import check_choice, check_range, reject_unknown_keys
 from .kinematics import VirtualManipulator
 from .params import ActuatorLimits
 from .target import TargetMotion
@@ -49,6 +50,8 @@ POSITION_LIMIT_M = 50.0  # targets farther than this are surely a units mistake
 SPEED_LIMIT_M_S = 1.0  # faster than any gripper could match
 TURN_RATE_LIMIT_DEG_S = 10.0
 ACCEL_STD_LIMIT = 0.01  # m/s²
+BASE_ATTITUDE_LIMIT_DEG = 360.0  # one turn either way; anything larger is surely a units mistake
+RATE_LIMIT_DEG_S = 10.0  # initial base and joint rates: 100× the joints' default speed limit
 
 PAPER_SCENARIO: dict[str, Any] = {
     "base_attitude_deg": 120.0,
@@ -62,13 +65,17 @@ CLOSEST_APPROACH_TIME_S = (45.0, 80.0)
 START_OUTSIDE_RWS_M = 0.3  # the target starts at least this far outside the RWS
 CASE_MARGIN_M = 0.1  # distance kept from every workspace boundary, so the case is unambiguous
 MIN_MISS_DISTANCE_M = 0.9  # Case A paths keep clear of the base (half-diagonal 0.71 m)
+JOINT1_START_MARGIN_DEG = 10.0  # θ1 starts at least this far inside its limits
 ELBOW_RANGE_DEG = (30.0, 150.0)  # |θ2| at the start: away from the θ2 = 0, π singularities
 CASE_D_EXTRA_M = (0.2, 1.0)  # Case D: closest approach this far outside the RWS
 TURN_MARGIN_S = 25.0  # time beyond the base's fastest turn, for the arm to settle onto the target
 END_MARGIN_S = 40.0  # the closest approach comes at least this long before the time limit
 RANDOM_MIX = (("A", 0.25), ("B", 0.25), ("C", 0.25), ("arc", 0.15), ("D", 0.10))
 ARC_TURN_RATE_DEG_S = (0.1, 0.5)
-RANDOM_ACCEL_STD = 1e-4  # m/s², small perturbations on Random-v0's curved paths
+RANDOM_ACCEL_STD = 1e-4  # m/s², small perturbations on Random-v1's curved paths
+SAMPLED_CASES = ("A", "B", "C", "D")
+FEASIBILITY_PROBE_SEED = 0  # any fixed seed: the probe only asks whether a case can be drawn at all
+ARC_MAX_TRIES = 1000  # curved-path draws before sample_random gives up
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,48 +111,66 @@ class Scenario:
 
 
 def _pair(owner: str, name: str, value: Any, lo: float, hi: float, unit: str) -> tuple[float, float]:
-    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != 2:
-        raise ValueError(f"{owner}.{name} must be a pair [x, y] of numbers, got {value!r}")
-    pair = (float(value[0]), float(value[1])) if all(isinstance(v, (int, float, np.number)) for v in value) else value
-    check_range(owner, name, list(pair), lo, hi, unit)
-    return pair  # type: ignore[return-value]
+    return check_range(owner, name, value, lo, hi, unit, length=2)
 
 
 def parse_scenario(spec: Mapping[str, Any], limits: ActuatorLimits, label: str = "custom") -> Scenario:
-    """Validate a scenario dict (see module docstring) and convert it to SI units."""
+    """Validate a scenario dict (see module docstring) and convert it to SI units.
+
+    Raises ``ValueError`` (or :class:`~spacecapture_env.config.InputTypeError`,
+    also a ``TypeError``, for a wrong type or shape) naming the key and its
+    allowed range.
+    """
     reject_unknown_keys("scenario", spec, SCENARIO_KEYS)
     for key in ("base_attitude_deg", "joint_angles_deg", "target"):
         if key not in spec:
             raise ValueError(f"scenario is missing required key {key!r}")
-    check_range("scenario", "base_attitude_deg", spec["base_attitude_deg"], -360.0, 360.0, "deg")
+    attitude_limit = BASE_ATTITUDE_LIMIT_DEG
+    base_attitude = check_range(
+        "scenario", "base_attitude_deg", spec["base_attitude_deg"], -attitude_limit, attitude_limit, "deg"
+    )
     lo, hi = limits.joint_angle_min_deg, limits.joint_angle_max_deg
     joints = _pair("scenario", "joint_angles_deg", spec["joint_angles_deg"], -180.0, 180.0, "deg")
     for i in range(2):
         check_range("scenario", f"joint_angles_deg[{i}]", joints[i], lo[i], hi[i], "deg (joint limits)")
-    base_rate = spec.get("base_rate_deg_s", 0.0)
-    check_range("scenario", "base_rate_deg_s", base_rate, -10.0, 10.0, "deg/s")
+    base_rate = check_range(
+        "scenario", "base_rate_deg_s", spec.get("base_rate_deg_s", 0.0), -RATE_LIMIT_DEG_S, RATE_LIMIT_DEG_S, "deg/s"
+    )
+    # The base cannot start faster than a rate command may ask, nor a joint faster than its motor's speed
+    # limit: the wheel takes up their momentum, and these bounds keep it within capacity for the default
+    # robot (worst case 8.7 of 12 N·m·s) instead of tripping the physics guard at the first step.
+    top = math.degrees(limits.base_rate_max)
+    check_range("scenario", "base_rate_deg_s", base_rate, -top, top, "deg/s (limits.base_rate_max)")
     rates = spec.get("joint_rates_deg_s", (0.0, 0.0))
-    joint_rates = _pair("scenario", "joint_rates_deg_s", rates, -10.0, 10.0, "deg/s")
+    joint_rates = _pair("scenario", "joint_rates_deg_s", rates, -RATE_LIMIT_DEG_S, RATE_LIMIT_DEG_S, "deg/s")
+    for i in range(2):
+        top = math.degrees(limits.joint_rate_max[i])
+        check_range("scenario", f"joint_rates_deg_s[{i}]", joint_rates[i], -top, top, "deg/s (joint speed limits)")
 
     target = spec["target"]
     reject_unknown_keys("scenario.target", target, TARGET_KEYS)
-    kind = target.get("kind", "line")
-    if kind not in TARGET_KINDS:
-        raise ValueError(f"scenario.target.kind must be one of {TARGET_KINDS}, got {kind!r}")
+    kind = check_choice("scenario.target", "kind", target.get("kind", "line"), TARGET_KINDS)
     for key in ("start", "velocity"):
         if key not in target:
             raise ValueError(f"scenario.target is missing required key {key!r}")
     start = _pair("scenario.target", "start", target["start"], -POSITION_LIMIT_M, POSITION_LIMIT_M, "m")
     velocity = _pair("scenario.target", "velocity", target["velocity"], -SPEED_LIMIT_M_S, SPEED_LIMIT_M_S, "m/s")
-    turn = target.get("turn_rate_deg_s", 0.0)
+    turn = check_range(
+        "scenario.target",
+        "turn_rate_deg_s",
+        target.get("turn_rate_deg_s", 0.0),
+        -TURN_RATE_LIMIT_DEG_S,
+        TURN_RATE_LIMIT_DEG_S,
+        "deg/s",
+    )
     if kind == "line" and turn != 0.0:
         raise ValueError("scenario.target.turn_rate_deg_s applies to kind 'arc' only; a line has none")
-    check_range("scenario.target", "turn_rate_deg_s", turn, -TURN_RATE_LIMIT_DEG_S, TURN_RATE_LIMIT_DEG_S, "deg/s")
-    accel = target.get("accel_std_m_s2", 0.0)
-    check_range("scenario.target", "accel_std_m_s2", accel, 0.0, ACCEL_STD_LIMIT, "m/s²")
-    motion = TargetMotion(np.array(start), np.array(velocity), math.radians(turn), float(accel))
+    accel = check_range(
+        "scenario.target", "accel_std_m_s2", target.get("accel_std_m_s2", 0.0), 0.0, ACCEL_STD_LIMIT, "m/s²"
+    )
+    motion = TargetMotion(np.array(start), np.array(velocity), math.radians(turn), accel)
     return Scenario(
-        base_attitude=math.radians(spec["base_attitude_deg"]),
+        base_attitude=math.radians(base_attitude),
         joint_angles=(math.radians(joints[0]), math.radians(joints[1])),
         target=motion,
         base_rate=math.radians(base_rate),
@@ -160,27 +185,54 @@ def _line_distance(center: np.ndarray, point: np.ndarray, direction: np.ndarray)
     return abs(rel[0] * direction[1] - rel[1] * direction[0])
 
 
+class ScenarioSamplingError(ValueError):
+    """No scenario of the asked-for case fits this robot, these limits and this time limit.
+
+    A ``ValueError``: it is the configuration (``robot``, ``limits``,
+    ``time_limit_s``) that is wrong, and the message names what to change.
+    """
+
+
 def _sample_robot(rng: np.random.Generator, limits: ActuatorLimits) -> tuple[float, float, float]:
     theta0 = rng.uniform(-math.pi, math.pi)
-    margin = math.radians(10.0)
-    theta1 = rng.uniform(limits.joint_angle_min[0] + margin, limits.joint_angle_max[0] - margin)
+    margin = math.radians(JOINT1_START_MARGIN_DEG)
+    lo, hi = limits.joint_angle_min[0] + margin, limits.joint_angle_max[0] - margin
+    if lo > hi:
+        raise ScenarioSamplingError(
+            f"limits.joint_angle_min_deg[0]={limits.joint_angle_min_deg[0]!r} and joint_angle_max_deg[0]="
+            f"{limits.joint_angle_max_deg[0]!r} leave joint 1 less than {2 * JOINT1_START_MARGIN_DEG:g} deg: "
+            f"random scenarios start it at least {JOINT1_START_MARGIN_DEG:g} deg inside each limit"
+        )
+    theta1 = rng.uniform(lo, hi)
     mag = rng.uniform(*np.radians(ELBOW_RANGE_DEG))
     theta2 = mag if rng.random() < 0.5 else -mag
     theta2 = float(np.clip(theta2, limits.joint_angle_min[1], limits.joint_angle_max[1]))
     return float(theta0), float(theta1), theta2
 
 
+def _workspace_text(vm: VirtualManipulator) -> str:
+    return f"RWS radius {vm.rws_radius:.3f} m, GWS radius {vm.gws_radius:.3f} m, CWS radius {vm.cws_radius:.3f} m"
+
+
 def _miss_distance_range(case: str, vm: VirtualManipulator) -> tuple[float, float]:
     m = CASE_MARGIN_M
     if case == "A":
-        return MIN_MISS_DISTANCE_M, vm.gws_radius - m
-    if case == "B":
-        return vm.gws_radius + m, vm.cws_radius + vm.b0_hat - m
-    if case == "C":
-        return vm.cws_radius - vm.b0_hat + m, vm.rws_radius - m
-    if case == "D":
-        return vm.rws_radius + CASE_D_EXTRA_M[0], vm.rws_radius + CASE_D_EXTRA_M[1]
-    raise ValueError(f"case must be one of 'A', 'B', 'C', 'D', got {case!r}")
+        lo, hi = MIN_MISS_DISTANCE_M, vm.gws_radius - m
+    elif case == "B":
+        lo, hi = vm.gws_radius + m, vm.cws_radius + vm.b0_hat - m
+    elif case == "C":
+        lo, hi = vm.cws_radius - vm.b0_hat + m, vm.rws_radius - m
+    elif case == "D":
+        lo, hi = vm.rws_radius + CASE_D_EXTRA_M[0], vm.rws_radius + CASE_D_EXTRA_M[1]
+    else:
+        raise ValueError(f"case must be one of 'A', 'B', 'C', 'D', got {case!r}")
+    if lo > hi:  # numpy's uniform would say only "high - low < 0"
+        raise ScenarioSamplingError(
+            f"the robot's geometry leaves no Case {case} paths: their distance from the CoM must lie in "
+            f"[{lo:.3f}, {hi:.3f}] m ({_workspace_text(vm)}, {m:g} m margin); change robot.base_to_joint1, "
+            "robot.joint_to_com or robot.com_to_next"
+        )
+    return lo, hi
 
 
 def sample_case(
@@ -199,10 +251,13 @@ def sample_case(
     A path is accepted only if :meth:`VirtualManipulator.classify_points` on
     its sampled positions gives exactly ``case`` for the drawn base attitude,
     its distances from every workspace boundary exceed ``CASE_MARGIN_M``, and
-    its start lies outside the RWS.
+    its start lies outside the RWS.  Raises :class:`ScenarioSamplingError`
+    (a ``ValueError``) naming the parameters to change when the case cannot
+    be drawn.
     """
     lo, hi = _miss_distance_range(case, vm)
     m = CASE_MARGIN_M
+    too_late = 0  # tries rejected because the base's turn leaves no time before the horizon
     for _ in range(max_tries):
         theta0, theta1, theta2 = _sample_robot(rng, limits)
         heading = rng.uniform(-math.pi, math.pi)
@@ -218,6 +273,7 @@ def sample_case(
             shift = max(0.0, turn_time(turn, (theta0, theta1, theta2)) + TURN_MARGIN_S - t_lo)
             t_lo, t_hi = t_lo + shift, t_hi + shift
             if t_lo > horizon_s - END_MARGIN_S:
+                too_late += 1
                 continue
             t_hi = min(t_hi, horizon_s - END_MARGIN_S)
         t_ca = rng.uniform(t_lo, t_hi)
@@ -234,7 +290,39 @@ def sample_case(
         if vm.classify_points(path, theta0) != case:
             continue
         return Scenario(theta0, (theta1, theta2), motion, label=case)
-    raise RuntimeError(f"could not sample a Case {case} scenario in {max_tries} tries")
+    if too_late > max_tries // 2:
+        raise ScenarioSamplingError(
+            f"could not sample a Case {case} scenario in {max_tries} tries: with limits.wheel_torque_max="
+            f"{limits.wheel_torque_max!r} N·m the base's fastest turn to the rendezvous attitude "
+            f"(turn_time) plus {TURN_MARGIN_S:g} s ends after time_limit_s − "
+            f"{END_MARGIN_S:g} s = {horizon_s - END_MARGIN_S:g} s in {too_late} of them; raise "
+            "limits.wheel_torque_max or time_limit_s (or lower robot.base_inertia)"
+        )
+    raise ScenarioSamplingError(
+        f"could not sample a Case {case} scenario in {max_tries} tries: this robot's workspaces "
+        f"({_workspace_text(vm)}) and joint limits leave (almost) no Case {case} paths starting "
+        f"{START_OUTSIDE_RWS_M:g} m outside the RWS; change robot geometry or limits.joint_angle_*_deg"
+    )
+
+
+def check_sampling_feasible(
+    mode: str,
+    vm: VirtualManipulator,
+    limits: ActuatorLimits,
+    horizon_s: float,
+    turn_time: Callable[[float, tuple[float, float, float]], float] | None = None,
+) -> None:
+    """Draw each case that scenario ``mode`` samples once, so an infeasible configuration fails now.
+
+    Uses its own fixed-seed generator (the env's ``np_random`` is untouched).
+    Raises :class:`ScenarioSamplingError` naming the parameter to change; a
+    mode that samples nothing ("paper", a fixed dict) passes at once.
+    """
+    rng = np.random.default_rng(FEASIBILITY_PROBE_SEED)
+    cases = [name for name, _ in RANDOM_MIX if name != "arc"] if mode == "random" else [mode]
+    for case in cases:
+        if case in SAMPLED_CASES:
+            sample_case(case, rng, vm, limits, horizon_s, turn_time=turn_time)
 
 
 def sample_random(
@@ -244,13 +332,13 @@ def sample_random(
     horizon_s: float,
     turn_time: Callable[[float, tuple[float, float, float]], float] | None = None,
 ) -> Scenario:
-    """Random-v0's mix: Cases A, B, C on lines, curved paths (any of A–C), and a few Case D."""
+    """Random-v1's mix: Cases A, B, C on lines, curved paths (any of A–C), and a few Case D."""
     names = [name for name, _ in RANDOM_MIX]
     weights = np.array([w for _, w in RANDOM_MIX])
     choice = names[rng.choice(len(names), p=weights / weights.sum())]
     if choice != "arc":
         return sample_case(choice, rng, vm, limits, horizon_s, turn_time=turn_time)
-    for _ in range(1000):
+    for _ in range(ARC_MAX_TRIES):
         case = ("A", "B", "C")[rng.integers(3)]
         turn = math.radians(rng.uniform(*ARC_TURN_RATE_DEG_S)) * (1 if rng.random() < 0.5 else -1)
         # Draw on a line, then bend it; keep it only if the bent path still reaches the RWS.
@@ -260,4 +348,7 @@ def sample_random(
         label = vm.classify_points(path, line.base_attitude)
         if label != "D" and np.hypot(*motion.position) >= vm.rws_radius + START_OUTSIDE_RWS_M:
             return dataclasses.replace(line, target=motion, label=label)
-    raise RuntimeError("could not sample a curved scenario in 1000 tries")
+    raise ScenarioSamplingError(
+        f"could not sample a curved scenario in {ARC_MAX_TRIES} tries: bent paths never reach the RWS "
+        f"({_workspace_text(vm)}); change robot geometry"
+    )

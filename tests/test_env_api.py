@@ -18,12 +18,12 @@ from spacecapture_env.task import RewardWeights
 
 ALL_IDS = list(ENV_IDS)
 EXPECTED_IDS = {
-    "SpaceCapture-Paper-v0",
-    "SpaceCapture-CaseA-v0",
-    "SpaceCapture-CaseB-v0",
-    "SpaceCapture-CaseC-v0",
-    "SpaceCapture-Random-v0",
-    "SpaceCapture-v0",
+    "SpaceCapture-Paper-v1",
+    "SpaceCapture-CaseA-v1",
+    "SpaceCapture-CaseB-v1",
+    "SpaceCapture-CaseC-v1",
+    "SpaceCapture-Random-v1",
+    "SpaceCapture-v1",
 }
 REWARD_TERMS = [f.name for f in dataclasses.fields(RewardWeights)]
 INFO_KEYS = {
@@ -107,7 +107,7 @@ def test_sb3_check_env(env_id):
 
 
 # --- determinism -----------------------------------------------------------------------------
-@pytest.mark.parametrize("env_id", ["SpaceCapture-Paper-v0", "SpaceCapture-Random-v0"])
+@pytest.mark.parametrize("env_id", ["SpaceCapture-Paper-v1", "SpaceCapture-Random-v1"])
 def test_same_seed_same_trajectory(env_id):
     env_a, env_b = gym.make(env_id), gym.make(env_id)
     obs_a, info_a = env_a.reset(seed=42)
@@ -124,7 +124,7 @@ def test_same_seed_same_trajectory(env_id):
 
 
 def test_different_seeds_different_noise():
-    env_a, env_b = gym.make("SpaceCapture-Paper-v0"), gym.make("SpaceCapture-Paper-v0")
+    env_a, env_b = gym.make("SpaceCapture-Paper-v1"), gym.make("SpaceCapture-Paper-v1")
     obs_a, info_a = env_a.reset(seed=0)
     obs_b, info_b = env_b.reset(seed=1)
     # Same (fixed) paper state, different sensor noise.
@@ -137,17 +137,17 @@ def test_different_seeds_different_noise():
 
 
 def test_seed_changes_sampled_scenario():
-    env = gym.make("SpaceCapture-CaseA-v0")
+    env = gym.make("SpaceCapture-CaseA-v1")
     starts = {tuple(env.reset(seed=s)[1]["target_position"]) for s in range(5)}
     assert len(starts) == 5
 
 
 def test_reseeding_same_env_reproduces_a_fresh_env():
     actions = seeded_actions(20, seed=9)
-    fresh = gym.make("SpaceCapture-Paper-v0")
+    fresh = gym.make("SpaceCapture-Paper-v1")
     fresh.reset(seed=5)
     reference = [fresh.step(a) for a in actions]
-    used = gym.make("SpaceCapture-Paper-v0")
+    used = gym.make("SpaceCapture-Paper-v1")
     used.reset(seed=1)
     for a in seeded_actions(30, seed=1):
         used.step(a)
@@ -186,7 +186,7 @@ def test_info_keys_and_dense_reward_is_sum_of_terms(env_id):
 
 
 def test_sparse_reward_is_zero_without_capture():
-    env = gym.make("SpaceCapture-Paper-v0", reward_mode="sparse")
+    env = gym.make("SpaceCapture-Paper-v1", reward_mode="sparse")
     env.reset(seed=0)
     terms_seen = 0.0
     for action in seeded_actions(100, seed=5):
@@ -198,7 +198,7 @@ def test_sparse_reward_is_zero_without_capture():
 
 
 def test_zero_weights_give_zero_dense_reward():
-    env = gym.make("SpaceCapture-Paper-v0", reward_weights=dict.fromkeys(REWARD_TERMS, 0.0))
+    env = gym.make("SpaceCapture-Paper-v1", reward_weights=dict.fromkeys(REWARD_TERMS, 0.0))
     env.reset(seed=0)
     for action in seeded_actions(20, seed=6):
         _, reward, *_ = env.step(action)
@@ -215,7 +215,7 @@ def capture_scenario(vm, paper_scenario):
 
 @pytest.mark.parametrize(("mode", "expected"), [("dense", None), ("sparse", 1.0)])
 def test_capture_terminates_with_success(vm, paper_scenario, mode, expected):
-    env = gym.make("SpaceCapture-v0", reward_mode=mode)
+    env = gym.make("SpaceCapture-v1", reward_mode=mode)
     _, info = env.reset(seed=0, options={"scenario": capture_scenario(vm, paper_scenario)})
     assert info["capture_error"] < 1e-9
     _, reward, terminated, truncated, info = env.step(np.zeros(3, dtype=np.float32))
@@ -232,7 +232,7 @@ def test_capture_terminates_with_success(vm, paper_scenario, mode, expected):
 def test_collision_terminates_with_failure(paper_scenario):
     # A target parked on the system CoM sits inside the base (a 1 m square around its CoM).
     paper_scenario["target"] = {"kind": "line", "start": [0.0, 0.0], "velocity": [0.0, 0.0]}
-    env = gym.make("SpaceCapture-v0")
+    env = gym.make("SpaceCapture-v1")
     env.reset(seed=0, options={"scenario": paper_scenario})
     _, reward, terminated, truncated, info = env.step(np.zeros(3, dtype=np.float32))
     assert terminated and not truncated
@@ -272,7 +272,7 @@ def expected_observation(info, wheel_momentum_max=12.0):
 
 
 def test_noise_free_observation_is_the_true_state(zero_noise):
-    env = gym.make("SpaceCapture-Random-v0", sensor_noise=zero_noise)
+    env = gym.make("SpaceCapture-Random-v1", sensor_noise=zero_noise)
     obs, info = env.reset(seed=3)
     np.testing.assert_array_equal(obs, expected_observation(info))
     for action in seeded_actions(60, seed=7):
@@ -289,7 +289,7 @@ def test_noise_free_observation_is_the_true_state(zero_noise):
 
 def test_default_noise_has_the_paper_standard_deviations():
     """σ = 0.1° on angles, 0.1°/s on rates, 5 mm on the camera (eqs 54–56): estimated from 400 samples."""
-    env = gym.make("SpaceCapture-Paper-v0")
+    env = gym.make("SpaceCapture-Paper-v1")
     samples = [env.reset(seed=0)]
     for action in seeded_actions(399, seed=8, scale=0.3):
         obs, _, _, _, info = env.step(action)
@@ -311,7 +311,7 @@ def test_default_noise_has_the_paper_standard_deviations():
 
 # --- scenarios -----------------------------------------------------------------------------------
 def test_paper_scenario_start_and_target_motion(vm):
-    env = gym.make("SpaceCapture-Paper-v0")
+    env = gym.make("SpaceCapture-Paper-v1")
     _, info = env.reset(seed=0)
     assert info["base_attitude"] == pytest.approx(math.radians(120.0), abs=1e-12)
     np.testing.assert_allclose(info["joint_angles"], np.radians([150.0, -90.0]), atol=1e-12)
@@ -332,7 +332,7 @@ def test_paper_scenario_start_and_target_motion(vm):
 
 @pytest.mark.parametrize("case", ["A", "B", "C"])
 def test_case_envs_sample_their_case(case, vm, limits):
-    env = gym.make(f"SpaceCapture-Case{case}-v0")
+    env = gym.make(f"SpaceCapture-Case{case}-v1")
     margin = math.radians(10.0) - 1e-12
     for seed in range(20):
         _, info = env.reset(seed=seed)
@@ -346,7 +346,7 @@ def test_case_envs_sample_their_case(case, vm, limits):
 
 
 def test_random_env_mixes_cases():
-    env = gym.make("SpaceCapture-Random-v0")
+    env = gym.make("SpaceCapture-Random-v1")
     cases = Counter(env.reset(seed=seed)[1]["case"] for seed in range(60))
     # Fixed seeds: measured A 17, B 18, C 19, D 6 (the mix is 25/25/25/15 % arcs/10 % D).
     assert len(cases) >= 3
@@ -356,7 +356,7 @@ def test_random_env_mixes_cases():
 
 def test_case_d_runs_to_truncation(paper_scenario):
     paper_scenario["target"] = {"kind": "line", "start": [-6.0, 4.0], "velocity": [0.05, 0.0]}
-    env = gym.make("SpaceCapture-v0", time_limit_s=5.0, max_episode_steps=100)
+    env = gym.make("SpaceCapture-v1", time_limit_s=5.0, max_episode_steps=100)
     _, info = env.reset(seed=0, options={"scenario": paper_scenario})
     assert info["case"] == "D"
     steps = 0
@@ -373,7 +373,7 @@ def test_case_d_runs_to_truncation(paper_scenario):
 
 
 def test_env_own_time_limit_truncates_without_wrapper():
-    env = gym.make("SpaceCapture-v0", time_limit_s=2.0, max_episode_steps=1000).unwrapped
+    env = gym.make("SpaceCapture-v1", time_limit_s=2.0, max_episode_steps=1000).unwrapped
     env.reset(seed=0)
     truncated_at = None
     for k in range(1, 60):
@@ -385,14 +385,14 @@ def test_env_own_time_limit_truncates_without_wrapper():
 
 
 def test_case_d_sampler():
-    env = gym.make("SpaceCapture-v0", scenario="D")
+    env = gym.make("SpaceCapture-v1", scenario="D")
     for seed in range(5):
         assert env.reset(seed=seed)[1]["case"] == "D"
 
 
 # --- actuators -----------------------------------------------------------------------------------
 def test_rate_mode_joint_rate_tracking():
-    env = gym.make("SpaceCapture-Paper-v0", control_mode="rate")
+    env = gym.make("SpaceCapture-Paper-v1", control_mode="rate")
     env.reset(seed=0)
     for _ in range(40):
         _, _, _, _, info = env.step(np.array([0.0, 1.0, 0.0], dtype=np.float32))
@@ -407,7 +407,7 @@ def test_rate_mode_joint_rate_tracking():
 @pytest.mark.parametrize("command", [0.2, -0.2])
 def test_rate_mode_base_rate_tracking(command):
     """Base rate command 0.2 × 0.05 rad/s: the wheel (0.2 N·m on ~80 kg·m²) needs ~4 s, then the loop holds it."""
-    env = gym.make("SpaceCapture-Paper-v0", control_mode="rate")
+    env = gym.make("SpaceCapture-Paper-v1", control_mode="rate")
     env.reset(seed=0)
     for _ in range(100):
         _, _, _, _, info = env.step(np.array([command, 0.0, 0.0], dtype=np.float32))
@@ -416,7 +416,7 @@ def test_rate_mode_base_rate_tracking(command):
 
 
 def test_torque_mode_joint_speed_limit():
-    env = gym.make("SpaceCapture-Paper-v0")
+    env = gym.make("SpaceCapture-Paper-v1")
     env.reset(seed=0)
     rates = []
     for _ in range(60):
@@ -430,7 +430,7 @@ def test_torque_mode_joint_speed_limit():
 
 def test_torque_mode_joint_speed_limit_with_both_joints_driven(paper_scenario):
     paper_scenario["joint_angles_deg"] = [-160.0, -160.0]
-    env = gym.make("SpaceCapture-v0")
+    env = gym.make("SpaceCapture-v1")
     env.reset(seed=0, options={"scenario": paper_scenario})
     for _ in range(30):
         _, _, _, _, info = env.step(np.array([0.0, -1.0, -1.0], dtype=np.float32))
@@ -438,7 +438,7 @@ def test_torque_mode_joint_speed_limit_with_both_joints_driven(paper_scenario):
 
 
 def test_wheel_momentum_capacity():
-    env = gym.make("SpaceCapture-v0", time_limit_s=200.0, max_episode_steps=4000)
+    env = gym.make("SpaceCapture-v1", time_limit_s=200.0, max_episode_steps=4000)
     env.reset(seed=0)
     limits = env.unwrapped.limits
     torque, capacity = limits.wheel_torque_max, limits.wheel_momentum_max
@@ -466,7 +466,7 @@ def test_wheel_momentum_capacity():
 )
 def test_joint_limits_hold(paper_scenario, joints_deg, action, limit_deg):
     paper_scenario["joint_angles_deg"] = joints_deg
-    env = gym.make("SpaceCapture-v0")
+    env = gym.make("SpaceCapture-v1")
     env.reset(seed=0, options={"scenario": paper_scenario})
     angles = []
     for _ in range(250):
@@ -489,7 +489,7 @@ def test_joint_limits_hold(paper_scenario, joints_deg, action, limit_deg):
 # --- vectorization and copying -------------------------------------------------------------------
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_make_vec(mode):
-    envs = gym.make_vec("SpaceCapture-Paper-v0", num_envs=2, vectorization_mode=mode)
+    envs = gym.make_vec("SpaceCapture-Paper-v1", num_envs=2, vectorization_mode=mode)
     try:
         obs, info = envs.reset(seed=0)
         assert obs.shape == (2, 12)
@@ -504,7 +504,7 @@ def test_make_vec(mode):
 
 
 def _make_paper_env():
-    return gym.make("SpaceCapture-Paper-v0")
+    return gym.make("SpaceCapture-Paper-v1")
 
 
 def test_sb3_subproc_vec_env():
@@ -522,7 +522,7 @@ def test_sb3_subproc_vec_env():
 
 
 @pytest.mark.parametrize("how", ["pickle", "deepcopy"])
-@pytest.mark.parametrize("env_id", ["SpaceCapture-Paper-v0", "SpaceCapture-Random-v0"])
+@pytest.mark.parametrize("env_id", ["SpaceCapture-Paper-v1", "SpaceCapture-Random-v1"])
 def test_copy_mid_episode_continues_identically(env_id, how):
     env = gym.make(env_id)
     env.reset(seed=7)

@@ -11,7 +11,7 @@ MOVE = np.array([0.0, 1.0, 1.0], dtype=np.float32)
 
 @pytest.fixture
 def rgb_env():
-    env = gym.make("SpaceCapture-Paper-v0", render_mode="rgb_array")
+    env = gym.make("SpaceCapture-Paper-v1", render_mode="rgb_array")
     env.reset(seed=0)
     yield env
     env.close()
@@ -36,15 +36,15 @@ def test_frames_change_when_the_arm_moves(rgb_env):
 
 
 def test_render_size():
-    env = gym.make("SpaceCapture-v0", render_mode="rgb_array", render_size=(320, 240))
+    env = gym.make("SpaceCapture-v1", render_mode="rgb_array", render_size=(320, 240))
     env.reset(seed=0)
     assert env.render().shape == (240, 320, 3)
     env.close()
 
 
 def test_rendering_does_not_change_physics():
-    plain = gym.make("SpaceCapture-Paper-v0")
-    drawn = gym.make("SpaceCapture-Paper-v0", render_mode="rgb_array")
+    plain = gym.make("SpaceCapture-Paper-v1")
+    drawn = gym.make("SpaceCapture-Paper-v1", render_mode="rgb_array")
     obs_a, _ = plain.reset(seed=4)
     obs_b, _ = drawn.reset(seed=4)
     np.testing.assert_array_equal(obs_a, obs_b)
@@ -61,14 +61,14 @@ def test_rendering_does_not_change_physics():
 
 
 def test_render_without_mode_returns_none():
-    env = gym.make("SpaceCapture-v0")
+    env = gym.make("SpaceCapture-v1")
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.unwrapped.render() is None
 
 
 def test_human_mode_headless():
-    env = gym.make("SpaceCapture-Paper-v0", render_mode="human")
+    env = gym.make("SpaceCapture-Paper-v1", render_mode="human")
     env.reset(seed=0)
     for _ in range(3):
         env.step(MOVE)
@@ -78,22 +78,22 @@ def test_human_mode_headless():
 
 
 def test_render_fps_is_the_decision_rate_and_per_instance():
-    default = gym.make("SpaceCapture-v0")
-    slow = gym.make("SpaceCapture-v0", decision_rate_hz=10)
+    default = gym.make("SpaceCapture-v1")
+    slow = gym.make("SpaceCapture-v1", decision_rate_hz=10)
     assert default.metadata["render_fps"] == 20
     assert slow.metadata["render_fps"] == 10
     assert slow.unwrapped.metadata["render_fps"] == 10
     assert set(default.metadata["render_modes"]) == {"human", "rgb_array"}
     default.unwrapped.metadata["render_fps"] = 99
     assert slow.metadata["render_fps"] == 10
-    assert gym.make("SpaceCapture-v0").metadata["render_fps"] == 20
+    assert gym.make("SpaceCapture-v1").metadata["render_fps"] == 20
     assert SpaceCaptureEnv.metadata["render_fps"] == 20
 
 
 def test_copy_of_a_rendering_env_renders():
     import pickle
 
-    env = gym.make("SpaceCapture-Paper-v0", render_mode="rgb_array")
+    env = gym.make("SpaceCapture-Paper-v1", render_mode="rgb_array")
     env.reset(seed=0)
     first = env.render()
     clone = pickle.loads(pickle.dumps(env))
