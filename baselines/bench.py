@@ -1,6 +1,6 @@
 """Time one ``predict`` call of each scripted policy, re-planning included.
 
-    python -m baselines.bench [--env SpaceCapture-Paper-v0] [--episodes 3]
+    python -m baselines.bench [--env SpaceCapture-Paper-v1] [--episodes 3]
 
 Runs whole episodes (evaluation seeds 1 000 000 + i) and reports the median,
 95th percentile and maximum of the wall time of ``predict`` alone, on one core.
@@ -42,7 +42,7 @@ def predict_times(env_id: str, name: str, episodes: int) -> np.ndarray:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="SpaceCapture-Paper-v0")
+    parser.add_argument("--env", default="SpaceCapture-Paper-v1")
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--policies", nargs="+", default=["cpc", "gjm", "attitude-hold"], choices=sorted(POLICIES))
     args = parser.parse_args(argv)

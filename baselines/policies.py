@@ -10,6 +10,8 @@ known parameters (:class:`~baselines.robot_model.RobotKnowledge`).
   damped-reciprocal joint rates with rate and arm-momentum limits
   (eqs 42–52), PD control with model-based feed-forward of the arm's reaction
   on the base and the arm yielding when the base leaves its bounds (eq 53, §3.6).
+  In rate mode it commands Θ̇d and ω0d (within the ±base_rate_max a rate action
+  reaches), ω0d led by the lag of the env's base-rate loop (:meth:`CapturePolicy.rate_action`).
 * ``"gjm"`` — Umetani & Yoshida's resolved motion rate control with the
   generalized Jacobian; wheel idle (free-floating).  It aims where it is sure
   to reach whatever the base does: the chord of the path with the GWS.
@@ -27,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from spacecapture_env.kinematics import wrap_angle
+from spacecapture_env.robot import BASE_RATE_TIME_CONSTANT_S
 
 from . import planning
 from .estimator import TargetKalmanFilter
@@ -46,6 +49,9 @@ ARM_CLEARANCE_MARGIN_M = 0.05  # beyond target radius + link radius
 PATH_SAMPLE_M = 0.05  # spacing of the incoming-path samples tested against the arm
 HORIZON_S = 300.0  # how far ahead the predicted line is classified
 CLASSIFY_STEP_S = 1.0
+# Rate mode: the planned base acceleration fed forward is ω0d's step-to-step change low-passed over this
+# time (the env's own base-loop time constant): raw, it carries the attitude readings' noise times 1/dt.
+BASE_ACCEL_FILTER_S = BASE_RATE_TIME_CONSTANT_S
 
 
 class Policy:
@@ -162,6 +168,8 @@ class CapturePolicy(Policy):
         self.joint_space_steps = 0
         self._attitude_error: float | None = None
         self._rates_prev = np.zeros(2)
+        self._arm_momentum_prev = 0.0
+        self._base_accel = 0.0
 
     # --- hooks for the variants ---------------------------------------------------------
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
@@ -250,6 +258,8 @@ class CapturePolicy(Policy):
         lim = self.knowledge.limits
         accel = lim.wheel_torque_max / planning.WHEEL_SAFETY_FACTOR / h_base  # rad/s², the wheel's share
         top = self.momentum_max / h_base
+        if self.knowledge.control_mode == "rate":
+            top = min(top, lim.base_rate_max)  # the most a rate action can ask for: plan the arm for what the base does
         if self._attitude_error is not None:
             # Never faster than the wheel can brake to rest at the goal: ω² ≤ 2·α·|Δθ0|.
             top = min(top, math.sqrt(2.0 * accel * abs(self._attitude_error)))
@@ -294,15 +304,38 @@ class CapturePolicy(Policy):
         travel = float(np.max(np.abs([wrap_angle(a - b) for a, b in zip(config, r.joint_angles, strict=True)])))
         return MOTION_TIME_MARGIN * travel / self.rate_max
 
+    def rate_action(
+        self, mass: np.ndarray, joint_rates: np.ndarray, omega0_d: float, rates_d: np.ndarray
+    ) -> np.ndarray:
+        """Rate mode: command the planned Θ̇d, and the planned ω0d led by what the env's base loop lags it by.
+
+        The env's loop τ = H_b·(ω_cmd − ω0)/T knows nothing of the plan or the arm: fed ω0d alone it leaves
+        the base T·(α_d + ṁ_arm/H_b) behind its plan whenever the plan accelerates the base or the arm's
+        momentum H_Θ·Θ̇ changes (the reaction turns the base).  Both are fed forward from the plan.
+        """
+        lim = self.knowledge.limits
+        arm_momentum = float(mass[0, 1:] @ rates_d)
+        if self.steps == 1:  # the arm may start in motion (scenario joint_rates_deg_s): its first change is real
+            self._arm_momentum_prev = float(mass[0, 1:] @ joint_rates)
+        lead = 0.0
+        if self.uses_wheel:
+            accel = (omega0_d - self._omega0_d_prev) / self.dt
+            self._base_accel += self.dt / BASE_ACCEL_FILTER_S * (accel - self._base_accel)
+            arm_torque = (arm_momentum - self._arm_momentum_prev) / self.dt
+            lead = BASE_RATE_TIME_CONSTANT_S * (self._base_accel + arm_torque / mass[0, 0])
+        # Remember the plan, not the lead: limit_base_rate's slew limit steps from the planned ω0d.
+        self._omega0_d_prev = omega0_d
+        self._arm_momentum_prev = arm_momentum
+        base = (omega0_d + lead) / lim.base_rate_max if self.uses_wheel else 0.0
+        return np.array([base, *(rates_d / np.array(lim.joint_rate_max))]).clip(-1.0, 1.0)
+
     # --- eq 53 with coordination ---------------------------------------------------------
     def control(self, r: Reading, mass: np.ndarray, omega0_d: float, rates_d: np.ndarray, hold: bool) -> np.ndarray:
         """Torques (as a normalized action) that track ω0d and Θ̇d; the arm yields to the wheel's limits."""
         k = self.knowledge
         lim = k.limits
         if k.control_mode == "rate":
-            return np.array(
-                [omega0_d / lim.base_rate_max if self.uses_wheel else 0.0, *(rates_d / np.array(lim.joint_rate_max))]
-            ).clip(-1.0, 1.0)
+            return self.rate_action(mass, r.joint_rates, omega0_d, rates_d)
         # §3.6: if the base strays from its plan, the arm yields (slows) until the base recovers.
         if self.uses_wheel and self._planned_attitude is not None and not hold:
             att_err = abs(math.degrees(wrap_angle(r.base_attitude - self._planned_attitude)))

@@ -44,7 +44,7 @@ def limits():
 
 
 def _make_paper_env():
-    return gym.make("SpaceCapture-Paper-v0")
+    return gym.make("SpaceCapture-Paper-v1")
 
 
 # --- 1. planner pieces against hand-computed values -------------------------------------------------
@@ -349,7 +349,7 @@ def _run_episode(env, policy, seed, record=None, options=None, max_steps=None):
 
 @pytest.fixture(scope="module")
 def paper_runs():
-    """cpc on SpaceCapture-Paper-v0, seeds 0–2, with every planned Θ̇d (eqs 47–51's output) recorded."""
+    """cpc on SpaceCapture-Paper-v1, seeds 0–2, with every planned Θ̇d (eqs 47–51's output) recorded."""
     planned = []
     original = planning.limit_joint_rates
 
@@ -417,7 +417,7 @@ def test_cpc_final_plan_matches_paper_capture_configuration(paper_runs):
 
 # --- 7. the expert runs on observations alone ---------------------------------------------------------------
 def test_robot_knowledge_reads_configuration_only():
-    env = gym.make("SpaceCapture-Paper-v0", limits={"wheel_torque_max": 0.5}, decision_rate_hz=10.0)  # never reset
+    env = gym.make("SpaceCapture-Paper-v1", limits={"wheel_torque_max": 0.5}, decision_rate_hz=10.0)  # never reset
     knowledge = RobotKnowledge.from_env(env)
     base = env.unwrapped
     assert knowledge.params == base.robot_params
@@ -647,7 +647,7 @@ CASE_D_SCENARIO = {
 
 @pytest.fixture(scope="module")
 def case_d_run():
-    env = gym.make("SpaceCapture-v0")
+    env = gym.make("SpaceCapture-v1")
     policy = make_policy("cpc", env)
     obs, info0 = env.reset(seed=0, options={"scenario": CASE_D_SCENARIO})
     cases, infos, ended = [], [], False
@@ -744,3 +744,73 @@ def test_arm_clears_path_rejects_an_arm_lying_across_the_incoming_path():
     start, direction = np.array([5.0, ee[1]]), np.array([-1.0, 0.0])
     s_capture = np.array([5.0 - ee[0]])
     assert planning.arm_clears_path(model, 0.0, t1, t2, s_capture, start, direction, clearance, 0.15)[0]
+
+
+# --- 12. rate mode (issue 9): the base turns at the rate its plan wants ------------------------------------------
+RATE_MODE_SEED = 101  # Case C, captured at ≈ 68 s in rate mode
+SLEW_STEP_TOLERANCE = 0.05
+SLEW_STEPS_MIN = 20  # the old code's command never got past one slew step (≈ 6e-4 rad/s)
+RATE_TRACKING_RMS_MAX = 8e-4  # rad/s, base rate vs planned ω0d over the episode
+
+
+@pytest.fixture(scope="module")
+def rate_mode_case_c_run():
+    """cpc on SpaceCapture-CaseC-v1 in rate mode to the end, with every action and the planned ω0d recorded."""
+    env = gym.make("SpaceCapture-CaseC-v1", control_mode="rate")
+    policy = make_policy("cpc", env)
+    obs, info0 = env.reset(seed=RATE_MODE_SEED)
+    actions, planned, infos = [], [], []
+    while True:
+        action = policy.predict(obs)[0]
+        actions.append(action)
+        planned.append(policy._omega0_d_prev)  # the ω0d this decision planned (the slew limit's reference)
+        obs, _, terminated, truncated, info = env.step(action)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    limits = env.unwrapped.limits
+    model = FreeFloatingModel.from_params(env.unwrapped.robot_params)
+    h_b, _ = model.momentum_coefficients((info0["base_attitude"], *info0["joint_angles"]))
+    env.close()
+    return {
+        "info0": info0,
+        "actions": np.array(actions),
+        "planned": np.array(planned),
+        "infos": infos,
+        "plan": policy.plan,
+        "limits": limits,
+        "slew_step": limits.wheel_torque_max / planning.WHEEL_SAFETY_FACTOR / h_b * DT,  # rad/s per decision
+    }
+
+
+def test_cpc_rate_mode_base_rate_command_is_not_pinned_at_one_slew_step(rate_mode_case_c_run):
+    """The slew limit steps from the last planned ω0d, so the command builds up (it was pinned at one step)."""
+    run = rate_mode_case_c_run
+    commanded = run["actions"][:, 0] * run["limits"].base_rate_max
+    assert run["info0"]["case"] == "C"
+    assert np.abs(run["planned"]).max() > SLEW_STEPS_MIN * run["slew_step"]
+    assert np.abs(commanded).max() > SLEW_STEPS_MIN * run["slew_step"]
+    # Each decision's planned ω0d still moves at most one slew step (H_b, hence the step, varies a little with Θ).
+    assert np.abs(np.diff(run["planned"])).max() <= run["slew_step"] * (1 + SLEW_STEP_TOLERANCE)
+
+
+def test_cpc_rate_mode_turns_base_to_rendezvous_attitude_and_captures(rate_mode_case_c_run):
+    run = rate_mode_case_c_run
+    info, goal = run["infos"][-1], run["plan"].rendezvous_attitude
+    assert info["termination_reason"] == "captured", (info["termination_reason"], info["t"])
+    start_error = abs(math.degrees(math.remainder(goal - run["info0"]["base_attitude"], 2 * math.pi)))
+    assert start_error > 45.0  # Case C: the base has to turn a long way
+    assert abs(math.degrees(math.remainder(goal - info["base_attitude"], 2 * math.pi))) < 1.0
+    # 20 s in (ramp and all), the base has covered a good part of the turn.
+    at_20s = run["infos"][round(20.0 / DT)]["base_attitude"]
+    remaining = abs(math.degrees(math.remainder(goal - at_20s, 2 * math.pi)))
+    assert start_error - remaining > 15.0
+
+
+def test_cpc_rate_mode_base_follows_its_planned_rate(rate_mode_case_c_run):
+    """The env's loop τ = H_b·(ω_cmd − ω0)/0.5 s lags; cpc leads it by the planned acceleration and arm reaction."""
+    run = rate_mode_case_c_run
+    measured = np.array([info["base_rate"] for info in run["infos"]])
+    error = measured - run["planned"]
+    # Measured on this seed: 0.43 mrad/s with the lead, 1.2 mrad/s commanding ω0d alone.
+    assert np.sqrt(np.mean(error**2)) < RATE_TRACKING_RMS_MAX
