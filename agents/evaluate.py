@@ -40,12 +40,8 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import json
 import math
-import pickle
 import sys
-import warnings
-import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -56,6 +52,8 @@ import numpy as np
 import spacecapture_env
 from spacecapture_env.env import SpaceCaptureEnv
 
+from .sb3_loading import SB3_ALGORITHMS, load_sb3_policy, sidecar_paths
+
 EVALUATION_SEED_BASE = 1_000_000
 SEED_BLOCK = 1000  # evaluation seeds per --seed value; also the most episodes one evaluation may have
 BOOTSTRAP_RESAMPLES = 2000
@@ -63,8 +61,6 @@ BOOTSTRAP_RNG_SEED = 0
 CONFIDENCE = 0.95
 SNAPSHOT_EVERY_STEPS = 100  # recorded snapshots: every 100 decisions (5 s at 20 Hz) and the last
 TERMINATION_REASONS = ("captured", "collision", "time limit")
-SB3_ALGORITHMS = ("ppo", "sac", "td3", "a2c", "ddpg")
-SB3_TRY_ORDER = ("ppo", "sac", "td3")  # tried in turn when the sidecar names no algorithm
 
 METRIC_UNITS: dict[str, str] = {
     "success": "bool",
@@ -234,20 +230,21 @@ def make_env(
 
 
 # --------------------------------------------------------------------------- policies
-def load_policy(spec: str, env: gym.Env) -> Any:
+def load_policy(spec: str, env: gym.Env, trust_pickle: bool = False) -> Any:
     """A policy with ``predict(obs, state, episode_start, deterministic)`` and ``reset()`` from ``spec``.
 
     ``spec`` is a scripted policy name (``baselines.POLICIES``: "cpc", "gjm",
     "attitude-hold", "zero", "random") or the path of a saved SB3 model
     ``.zip``, returned as an :class:`SB3Policy` (see :func:`load_sb3_policy`).
-    Unknown names raise ``ValueError`` listing the valid ones.
+    Unknown names raise ``ValueError`` listing the valid ones.  A model whose
+    loading would unpickle anything is refused unless ``trust_pickle``.
     """
     check_policy_spec(spec)
     if spec in scripted_policy_names():
         from baselines import make_policy
 
         return make_policy(spec, env)
-    return load_sb3_policy(_model_path(spec), env)
+    return load_sb3_policy(_model_path(spec), env, trust_pickle=trust_pickle)
 
 
 class SB3Policy:
@@ -369,131 +366,6 @@ class SB3Policy:
         obs = self.prepare(observation, episode_start)
         action, state = self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
         return np.asarray(action), state
-
-
-def sidecar_paths(model_path: str | Path) -> tuple[Path, Path]:
-    """(``<model>.json``, ``<model>_vecnormalize.pkl``) beside ``<model>.zip``."""
-    path = Path(model_path)
-    stem = path.with_suffix("") if path.suffix == ".zip" else path
-    return stem.with_name(stem.name + ".json"), stem.with_name(stem.name + "_vecnormalize.pkl")
-
-
-def _sb3_classes() -> dict[str, Any]:
-    try:
-        import stable_baselines3 as sb3
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        message = 'policy: loading a model .zip needs stable-baselines3 (pip install "spacecapture[train]")'
-        raise ValueError(message) from exc
-    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3, "a2c": sb3.A2C, "ddpg": sb3.DDPG}
-
-
-def _guess_algo(path: Path) -> str | None:
-    """Algorithm from the policy class's module recorded in the zip's ``data`` (None if unknown)."""
-    try:
-        with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data"))
-        module = str(data.get("policy_class", {}).get("__module__", ""))
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, AttributeError):
-        return None
-    for algo in ("sac", "td3"):
-        if f".{algo}." in module:
-            return algo
-    if module.endswith("common.policies"):
-        return "ppo"
-    return None
-
-
-def load_sb3_policy(model_path: str | Path, env: gym.Env | None = None) -> SB3Policy:
-    """Load ``<model>.zip`` as an :class:`SB3Policy`, using its sidecars when present.
-
-    * ``<model>.json``: ``{"algo": "ppo" | "sac" | "td3" | "a2c" | "ddpg", "frame_stack": k}``
-      (both optional).  Without ``algo`` the class recorded in the zip is
-      tried first, then PPO, SAC and TD3 in turn.
-    * ``<model>_vecnormalize.pkl``: a pickled ``VecNormalize``; its ``obs_rms``,
-      ``clip_obs`` and ``epsilon`` normalize observations (skipped if it was
-      saved with ``norm_obs=False``).
-
-    With ``env`` given, the model's observation and action spaces are checked
-    against it (observation size × frame_stack).
-    """
-    path = Path(model_path)
-    if not path.is_file():
-        raise ValueError(f"policy: no SB3 model file at {str(path)!r}")
-    json_path, norm_path = sidecar_paths(path)
-    meta: dict[str, Any] = {}
-    if json_path.is_file():
-        try:
-            meta = json.loads(json_path.read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise ValueError(f"policy: sidecar {str(json_path)!r} is not valid JSON ({exc})") from exc
-        if not isinstance(meta, dict):
-            raise ValueError(f"policy: sidecar {str(json_path)!r} must hold a JSON object")
-    frame_stack = meta.get("frame_stack", 1)
-    if not _is_int(frame_stack) or frame_stack < 1:
-        raise ValueError(f"policy: 'frame_stack' in {str(json_path)!r} must be an int ≥ 1, got {frame_stack!r}")
-    classes = _sb3_classes()
-    algo = meta.get("algo")
-    if algo is not None:
-        if not isinstance(algo, str) or algo.lower() not in classes:
-            raise ValueError(
-                f"policy: 'algo' in {str(json_path)!r} must be one of {list(SB3_ALGORITHMS)}, got {algo!r}"
-            )
-        algo = algo.lower()
-        model = classes[algo].load(str(path), device="cpu")
-    else:
-        guess = _guess_algo(path)
-        order = ([guess] if guess else []) + [a for a in SB3_TRY_ORDER if a != guess]
-        errors = []
-        model = None
-        for candidate in order:
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")
-                    model = classes[candidate].load(str(path), device="cpu")
-            except Exception as exc:  # any failure means "not this algorithm"
-                errors.append(f"{candidate}: {type(exc).__name__}: {exc}")
-                continue
-            algo = candidate
-            break
-        if model is None:
-            raise ValueError(f"policy: {str(path)!r} loads with none of {order}: " + "; ".join(errors))
-
-    stats: dict[str, Any] = {}
-    if norm_path.is_file():
-        with norm_path.open("rb") as handle:
-            vec_normalize = pickle.load(handle)  # trusted file, like the model zip itself
-        if getattr(vec_normalize, "norm_obs", True):
-            rms = vec_normalize.obs_rms
-            if isinstance(rms, dict):
-                raise ValueError(f"policy: {str(norm_path)!r} normalizes a Dict observation space; expected a Box")
-            stats = {
-                "obs_mean": rms.mean,
-                "obs_var": rms.var,
-                "clip_obs": vec_normalize.clip_obs,
-                "epsilon": vec_normalize.epsilon,
-            }
-    policy = SB3Policy(model, str(algo), frame_stack=frame_stack, source=str(path), **stats)
-    if env is not None:
-        _check_spaces(policy, env)
-    return policy
-
-
-def _check_spaces(policy: SB3Policy, env: gym.Env) -> None:
-    obs_size = int(np.prod(env.observation_space.shape))
-    expected = obs_size * policy.frame_stack
-    if policy.input_size is not None and policy.input_size != expected:
-        hint = ""
-        if policy.input_size % obs_size == 0:
-            hint = f" (a stack of {policy.input_size // obs_size} frames? set 'frame_stack' in the sidecar JSON)"
-        raise ValueError(
-            f"policy: the model's observation size is {policy.input_size}, the env gives {obs_size} × frame_stack "
-            f"{policy.frame_stack} = {expected}{hint}"
-        )
-    act_space = getattr(policy.model, "action_space", None)
-    if act_space is not None and tuple(act_space.shape) != tuple(env.action_space.shape):
-        raise ValueError(
-            f"policy: the model's action shape {act_space.shape} is not the env's {env.action_space.shape}"
-        )
 
 
 def describe_policy(policy: Any, spec: str) -> dict[str, Any]:
@@ -808,6 +680,7 @@ def evaluate(
     env_kwargs: Mapping[str, Any] | None = None,
     progress: bool = True,
     command: Sequence[str] | None = None,
+    trust_pickle: bool = False,
 ) -> dict[str, Any]:
     """Evaluate ``policy_spec`` on ``env_id`` over ``episodes`` fixed-seed episodes; a JSON-ready report.
 
@@ -820,13 +693,14 @@ def evaluate(
     "policy_details", "episodes", "seed", "seeds", "seed_scheme", "per_episode",
     "aggregate", "units", "bootstrap", "command", "version"}``; ``command`` is
     what the caller passes (the CLI passes its argv), else None.
+    ``trust_pickle``: see :func:`load_policy`.
     """
     validate_arguments(env_id, policy_spec, episodes, seed, env_kwargs)
     seeds = evaluation_seeds(episodes, seed)
     env = make_env(env_id, env_kwargs)
     bar = None
     try:
-        policy = load_policy(policy_spec, env)
+        policy = load_policy(policy_spec, env, trust_pickle=trust_pickle)
         bar = _progress_bar(episodes, progress, f"{policy_spec} on {env_id}")
         per_episode = []
         successes = 0
@@ -878,6 +752,7 @@ def record_episode(
     frame_stride: int = 1,
     render_size: tuple[int, int] | None = None,
     snapshot_every: int = SNAPSHOT_EVERY_STEPS,
+    trust_pickle: bool = False,
 ) -> EpisodeResult:
     """Re-run evaluation episode ``index`` (env seed :func:`evaluation_seed` (index, seed)) with a record.
 
@@ -893,7 +768,7 @@ def record_episode(
         raise ValueError(f"index must be an int in [0, {SEED_BLOCK}), got {index!r}")
     env = make_env(env_id, env_kwargs, render_mode="rgb_array" if render else None, render_size=render_size)
     try:
-        policy = load_policy(policy_spec, env)
+        policy = load_policy(policy_spec, env, trust_pickle=trust_pickle)
         return run_episode(
             env,
             policy,
@@ -909,6 +784,7 @@ def record_episode(
 __all__ = [
     "EVALUATION_SEED_BASE",
     "METRIC_UNITS",
+    "SB3_ALGORITHMS",
     "EpisodeRecord",
     "EpisodeResult",
     "SB3Policy",
@@ -921,6 +797,7 @@ __all__ = [
     "make_env",
     "record_episode",
     "run_episode",
+    "sidecar_paths",
     "summarize",
     "validate_arguments",
 ]

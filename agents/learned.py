@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import json
-import shutil
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
@@ -160,20 +159,19 @@ def ship_best(reports: Sequence[dict[str, Any]], destination: str | Path) -> lis
     out.mkdir(parents=True, exist_ok=True)
     shipped = []
     for (algo, env_id), choice in sorted(best.items()):
-        stem = f"{algo}-{env_id.replace('SpaceCapture-', '').replace('-v0', '')}"
+        stem = f"{algo}-{env_id.replace('SpaceCapture-', '').replace('-v1', '').replace('-v0', '')}"
         run = choice["run"]
+        from spacecapture_env.io import atomic_write_bytes, atomic_write_text
+
         for suffix, name in (
             (".zip", "model.zip"),
             (".json", "model.json"),
-            ("_vecnormalize.pkl", "model_vecnormalize.pkl"),
+            ("_vecnormalize.json", "model_vecnormalize.json"),  # plain statistics (agents.normalization)
         ):
             source = run / name
             if source.exists():
-                tmp = out / f".{stem}{suffix}.tmp"
-                shutil.copyfile(source, tmp)
-                tmp.replace(out / f"{stem}{suffix}")
+                atomic_write_bytes(out / f"{stem}{suffix}", source.read_bytes())
         command = (run / "command.txt").read_text() if (run / "command.txt").exists() else ""
-        from spacecapture_env.io import atomic_write_text
 
         atomic_write_text(out / f"{stem}.command.txt", f"# from {run}\n{command}")
         shipped.append(out / f"{stem}.zip")
