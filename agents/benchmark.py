@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-DEFAULT_ENVS = ("SpaceCapture-CaseA-v0", "SpaceCapture-CaseB-v0", "SpaceCapture-CaseC-v0", "SpaceCapture-Random-v0")
+DEFAULT_ENVS = ("SpaceCapture-CaseA-v1", "SpaceCapture-CaseB-v1", "SpaceCapture-CaseC-v1", "SpaceCapture-Random-v1")
 DEFAULT_POLICIES = ("cpc", "gjm", "attitude-hold", "zero")
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 

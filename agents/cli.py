@@ -1,6 +1,6 @@
 """The ``spacecapture`` command line (console script ``spacecapture = "agents.cli:main"``).
 
-    spacecapture evaluate --policy cpc --env SpaceCapture-Paper-v0 --episodes 20 --seed 0 \\
+    spacecapture evaluate --policy cpc --env SpaceCapture-Paper-v1 --episodes 20 --seed 0 \\
         [--json out.json] [--plot DIR] [--video FILE] [--env-kwargs JSON] [--no-progress]
 
 Also ``python -m agents.cli ...``.  Subcommands live in :data:`SUBCOMMANDS`:
@@ -15,14 +15,16 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-DEFAULT_ENV = "SpaceCapture-Paper-v0"
+DEFAULT_ENV = "SpaceCapture-Paper-v1"
 VIDEO_MAX_FRAMES = 300  # default cap on animation frames: the frame stride is chosen to stay under it
 VIDEO_SIZE = 400  # px, square frames of the animation
+EXIT_SIGNAL_BASE = 128  # shell convention: exit status 128 + signal number (130 for Ctrl-C, 143 for SIGTERM)
 
 
 # --------------------------------------------------------------------------- argument types
@@ -111,6 +113,12 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         "(max_episode_steps allowed; set from time_limit_s when absent)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="allow a model whose loading unpickles objects (an unknown algorithm or policy class, an old "
+        "*_vecnormalize.pkl): unpickling can run code, so only for files you made or trust",
+    )
 
 
 def _fmt(value: float | None, digits: int = 3, scale: float = 1.0) -> str:
@@ -207,15 +215,20 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
         parser.error(f"--video must end in .gif or .mp4, got {args.video!r}")
 
     command = list(getattr(args, "argv", None) or sys.argv)
-    report = evaluate(
-        args.env,
-        args.policy,
-        args.episodes,
-        seed=args.seed,
-        env_kwargs=args.env_kwargs,
-        progress=not args.no_progress,
-        command=command,
-    )
+    try:
+        # A damaged, refused or mismatched model is a ValueError naming the file: a usage error, not a traceback.
+        report = evaluate(
+            args.env,
+            args.policy,
+            args.episodes,
+            seed=args.seed,
+            env_kwargs=args.env_kwargs,
+            progress=not args.no_progress,
+            command=command,
+            trust_pickle=args.trust_pickle,
+        )
+    except ValueError as exc:
+        parser.error(str(exc))
     print(format_report(report))
     if args.json is not None:
         from spacecapture_env.io import atomic_write_text
@@ -237,6 +250,7 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
             render=args.video is not None,
             frame_stride=stride,
             render_size=size,
+            trust_pickle=args.trust_pickle,
         )
         first = report["per_episode"][0]
         again = episode.metrics()
@@ -364,7 +378,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(args_list)
     args.argv = ["spacecapture", *args_list]
-    return int(args.run(args, subparsers[args.command]))
+    from .exit_cleanup import terminations_as_interrupts
+
+    # SIGTERM/SIGHUP end a command like Ctrl-C: atomic writers remove their temporary files, training checkpoints.
+    with terminations_as_interrupts():
+        try:
+            return int(args.run(args, subparsers[args.command]))
+        except KeyboardInterrupt as exc:
+            print(f"\ninterrupted ({exc or 'SIGINT'})", file=sys.stderr)
+            return EXIT_SIGNAL_BASE + getattr(exc, "signum", signal.SIGINT)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,8 @@ import numpy as np
 
 from spacecapture_env.io import atomic_write_bytes
 
+from .exit_cleanup import STALE_TEMP_AGE_S, sweep_temp_files
+
 DPI = 120
 SNAPSHOT_COUNT = 6  # Fig. 8 draws at most this many instants (first and last included)
 VIDEO_SUFFIXES = (".gif", ".mp4")
@@ -62,8 +64,14 @@ def save_figure(fig: Any, path: str | os.PathLike) -> Path:
     fmt = target.suffix.lstrip(".").lower() or "png"
     buffer = io.BytesIO()
     fig.savefig(buffer, format=fmt, dpi=DPI)
+    _sweep_leftovers(target)
     atomic_write_bytes(target, buffer.getvalue())
     return target
+
+
+def _sweep_leftovers(target: Path) -> None:
+    # A writer killed by SIGKILL mid-write leaves ".<name>.<random>.tmp"; one that old is no writer in flight.
+    sweep_temp_files(target.parent, recursive=False, min_age_s=STALE_TEMP_AGE_S, target_names=(target.name,))
 
 
 def _plan_value(record: Any, key: str) -> Any:
@@ -284,6 +292,7 @@ def write_video(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: floa
     if not math.isfinite(rate) or rate <= 0.0:
         raise ValueError(f"fps must be a finite number > 0 (frames per second), got {fps!r}")
     stack = _check_frames(frames)
+    _sweep_leftovers(target)
     if suffix == ".mp4":
         if ffmpeg_available():
             try:

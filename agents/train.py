@@ -1,10 +1,10 @@
 """``spacecapture train``: PPO, SAC or TD3 (Stable-Baselines3) on a SpaceCapture env, with runs that survive a kill.
 
-    spacecapture train --algo {ppo,sac,td3} --env SpaceCapture-CaseB-v0 --timesteps N --seed S
+    spacecapture train --algo {ppo,sac,td3} --env SpaceCapture-CaseB-v1 --timesteps N --seed S
         [--n-envs K] [--hyperparams FILE] [--set KEY=VALUE ...] [--run-dir DIR] [--resume RUN_DIR]
         [--eval-every STEPS] [--eval-episodes E] [--eval-seed B] [--checkpoint-every STEPS]
         [--bc-demos [EPISODES]] [--vec {dummy,subproc}] [--env-kwargs JSON] [--device DEV]
-        [--torch-threads T] [--no-progress]
+        [--torch-threads T] [--no-progress] [--trust-pickle]
 
 Hyper-parameters
 ----------------
@@ -43,17 +43,21 @@ Run directory (default ``runs/<algo>-<env short name>-s<seed>-<YYYYmmdd-HHMMSS>`
     checkpoints/
         step_<N>.zip           model after N env steps ...
         step_<N>.json          ... its evaluator sidecar (algo, frame_stack, ...)
-        step_<N>_vecnormalize.pkl
-        step_<N>_replay_buffer.pkl   (SAC/TD3; only the latest is kept)
+        step_<N>_vecnormalize.json   normalization statistics, plain JSON (agents.normalization)
+        step_<N>_replay_buffer.npz   (SAC/TD3; arrays, no pickle; only the latest is kept)
         latest.json            pointer to the newest complete checkpoint, written last
     eval_log.csv, eval_log.json    periodic deterministic evaluations on fixed evaluation seeds
-    model.zip, model.json, model_vecnormalize.pkl   the final model: ``spacecapture evaluate --policy RUN/model.zip``
+    model.zip, model.json, model_vecnormalize.json   the final model: ``spacecapture evaluate --policy RUN/model.zip``
+    .lock, .owner.json         the writer's OS lock (agents.run_folder) and who holds it
 
 Every file is written to a temporary file and renamed
 (:func:`spacecapture_env.io.atomic_write_bytes`), and ``latest.json`` only
 after the files it names, so a run killed at any moment leaves the previous
 complete checkpoint loadable.  A checkpoint is also written at step 0 (after
-behaviour cloning), so there is always one.
+behaviour cloning).  An evaluation is written before the checkpoint of the
+same step, so no kill loses an evaluation point.  One process writes a run
+folder at a time (its lock); a folder left without a checkpoint (killed or
+failed early) is started over by ``train`` or ``--resume``.
 
 Evaluation during training
 --------------------------
@@ -70,10 +74,13 @@ the reported test episodes.
 Resuming
 --------
 ``--resume RUN_DIR`` takes every setting from ``RUN_DIR/config.yml``, loads
-``checkpoints/latest.json``'s model, statistics and (SAC/TD3) replay buffer,
-and continues with ``reset_num_timesteps=False`` to the original total.  Rows
-of ``eval_log`` after the checkpoint (from the lost part of the run) are
-dropped, so the log stays that of the model's own history.  The k-th resume
+the newest *sound* checkpoint's model, statistics and (SAC/TD3) replay buffer
+(a damaged one is skipped with a warning naming it), without unpickling
+anything (:mod:`agents.safe_load`; ``--trust-pickle`` for old runs), and
+continues with ``reset_num_timesteps=False`` to the original total.  Rows of
+``eval_log`` after the checkpoint (from the lost part of the run) are dropped,
+so the log stays that of the model's own history.  A run with no sound
+checkpoint starts over from step 0.  The k-th resume
 seeds its envs with ``S + k·n_envs + rank`` (wrapped below 1 000 000), so it
 does not replay the episodes the run began with.
 """
@@ -90,10 +97,10 @@ import io
 import json
 import math
 import os
-import pickle
 import platform
 import re
 import shlex
+import signal
 import subprocess
 import sys
 import time
@@ -107,10 +114,23 @@ import numpy as np
 from spacecapture_env.io import atomic_write_bytes, atomic_write_text
 
 from .evaluate import EVALUATION_SEED_BASE, SEED_BLOCK
+from .exit_cleanup import sweep_temp_files
+from .run_folder import (
+    RunLock,
+    RunLockedError,
+    check_free_for_train,
+    clear_for_restart,
+    locked_by_other,
+    read_latest_checkpoint,
+    restartable,
+    sound_checkpoints,
+)
+from .safe_load import MAX_BUFFER_SIZE, MAX_LAYER_WIDTH, MAX_LAYERS, MAX_ROLLOUT_STEPS
+from .safe_yaml import load_yaml, load_yaml_file
 
 ALGOS = ("ppo", "sac", "td3")
 OFF_POLICY = ("sac", "td3")
-DEFAULT_ENV = "SpaceCapture-CaseB-v0"
+DEFAULT_ENV = "SpaceCapture-CaseB-v1"
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 DEFAULT_SECTION = "default"
 ACTIVATIONS = ("tanh", "relu", "elu")  # activation_fn strings; mapped to torch.nn classes, never evaluated
@@ -132,11 +152,25 @@ EVAL_LOG_COLUMNS = (
     "eval_wall_s",
 )
 SCHEDULE_PATTERN = re.compile(r"^lin_([0-9.eE+-]+)$")
+EXIT_SIGNAL_BASE = 128  # shell convention: exit status 128 + signal number (130 for Ctrl-C, 143 for SIGTERM)
+# Upper bounds, so that a typo (learning_rate=3e4, n_steps=1e9) is an error naming the key, not a NaN or a
+# MemoryError deep inside torch.  Widths, layers, rollout and buffer sizes are shared with agents.safe_load.
+MAX_LEARNING_RATE = 1.0  # Adam diverges to NaN long before this
+MAX_BATCH_SIZE = 1 << 20
+MAX_EPOCHS = 10_000  # PPO n_epochs and behaviour-cloning epochs
+MAX_CRITICS = 16
+MAX_SHOWN_CHARS = 200  # a bad value is echoed at most this long in an error message
 
 
 # =========================================================================== hyper-parameters
 def _where(where: str, key: str) -> str:
     return f"{where}: {key!r}"
+
+
+def _shown(value: Any) -> str:
+    """``repr(value)`` cut to :data:`MAX_SHOWN_CHARS`: an error message never prints a huge value."""
+    text = repr(value)
+    return text if len(text) <= MAX_SHOWN_CHARS else f"{text[:MAX_SHOWN_CHARS]}… ({len(text)} characters)"
 
 
 def _is_int(value: Any) -> bool:
@@ -149,7 +183,7 @@ def _int(lo: int | None = None, hi: int | None = None, also: tuple[int, ...] = (
             return int(value)
         bounds = f"≥ {lo}" if hi is None else f"in [{lo}, {hi}]"
         extra = f" (or {', '.join(map(str, also))})" if also else ""
-        raise ValueError(f"{_where(where, key)} must be an int {bounds}{extra}, got {value!r}")
+        raise ValueError(f"{_where(where, key)} must be an int {bounds}{extra}, got {_shown(value)}")
 
     return check
 
@@ -185,7 +219,7 @@ def _float(
             if hi is not None:
                 parts.append(f"{'<' if hi_open else '≤'} {hi:g}")
             bounds = (" " + " and ".join(parts)) if parts else ""
-            raise ValueError(f"{_where(where, key)} must be a finite number{bounds}, got {value!r}")
+            raise ValueError(f"{_where(where, key)} must be a finite number{bounds}, got {_shown(value)}")
         return float(x)  # type: ignore[arg-type]
 
     return check
@@ -194,30 +228,40 @@ def _float(
 def _bool(where: str, key: str, value: Any) -> bool:
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
-    raise ValueError(f"{_where(where, key)} must be true or false, got {value!r}")
+    raise ValueError(f"{_where(where, key)} must be true or false, got {_shown(value)}")
 
 
 def _choice(*options: str) -> Callable[[str, str, Any], str]:
     def check(where: str, key: str, value: Any) -> str:
         if isinstance(value, str) and value in options:
             return value
-        raise ValueError(f"{_where(where, key)} must be one of {list(options)}, got {value!r}")
+        raise ValueError(f"{_where(where, key)} must be one of {list(options)}, got {_shown(value)}")
 
     return check
 
 
-def _schedule(where: str, key: str, value: Any) -> float | str:
-    """A positive number, or ``lin_<x>``: linear decay from x to 0 over the run (rl-zoo's notation)."""
+def _schedule(where: str, key: str, value: Any, hi: float | None = None) -> float | str:
+    """A number in (0, hi], or ``lin_<x>``: linear decay from x to 0 over the run (rl-zoo's notation)."""
+
+    def ok(x: float | None) -> bool:
+        return x is not None and math.isfinite(x) and x > 0 and (hi is None or x <= hi)
+
     if isinstance(value, str):
         match = SCHEDULE_PATTERN.match(value.strip())
         if match:
             x = _to_float(match.group(1))
-            if x is not None and math.isfinite(x) and x > 0:
+            if ok(x):
                 return f"lin_{x:g}"
     x = _to_float(value)
-    if x is not None and math.isfinite(x) and x > 0:
-        return x
-    raise ValueError(f"{_where(where, key)} must be a number > 0 or 'lin_<number>' (linear decay), got {value!r}")
+    if ok(x):
+        return x  # type: ignore[return-value]
+    bounds = "> 0" if hi is None else f"in (0, {hi:g}]"
+    raise ValueError(
+        f"{_where(where, key)} must be a number {bounds} or 'lin_<number>' (linear decay), got {_shown(value)}"
+    )
+
+
+_learning_rate = functools.partial(_schedule, hi=MAX_LEARNING_RATE)
 
 
 def _optional(check: Callable[[str, str, Any], Any]) -> Callable[[str, str, Any], Any]:
@@ -237,7 +281,9 @@ def _sac_ent_coef(where: str, key: str, value: Any) -> float | str:
     x = _to_float(value)
     if x is not None and math.isfinite(x) and x >= 0:
         return x
-    raise ValueError(f"{_where(where, key)} must be a number ≥ 0, 'auto' or 'auto_<initial value>', got {value!r}")
+    raise ValueError(
+        f"{_where(where, key)} must be a number ≥ 0, 'auto' or 'auto_<initial value>', got {_shown(value)}"
+    )
 
 
 def _target_entropy(where: str, key: str, value: Any) -> float | str:
@@ -257,13 +303,20 @@ def _train_freq(where: str, key: str, value: Any) -> int | list[Any]:
         and value[1] in ("step", "episode")
     ):
         return [int(value[0]), value[1]]
-    raise ValueError(f"{_where(where, key)} must be an int ≥ 1 or [int ≥ 1, 'step' | 'episode'], got {value!r}")
+    raise ValueError(f"{_where(where, key)} must be an int ≥ 1 or [int ≥ 1, 'step' | 'episode'], got {_shown(value)}")
 
 
 def _layers(where: str, key: str, value: Any) -> list[int]:
-    if isinstance(value, (list, tuple)) and all(_is_int(v) and v >= 1 for v in value):
+    if (
+        isinstance(value, (list, tuple))
+        and len(value) <= MAX_LAYERS
+        and all(_is_int(v) and 1 <= v <= MAX_LAYER_WIDTH for v in value)
+    ):
         return [int(v) for v in value]
-    raise ValueError(f"{_where(where, key)} must be a list of layer widths (ints ≥ 1), got {value!r}")
+    raise ValueError(
+        f"{_where(where, key)} must be a list of at most {MAX_LAYERS} layer widths (ints in [1, {MAX_LAYER_WIDTH}]), "
+        f"got {_shown(value)}"
+    )
 
 
 def _net_arch(heads: tuple[str, ...]) -> Callable[[str, str, Any], Any]:
@@ -279,7 +332,9 @@ def _net_arch(heads: tuple[str, ...]) -> Callable[[str, str, Any], Any]:
 def _mapping(schema: Mapping[str, Callable[[str, str, Any], Any]]) -> Callable[[str, str, Any], dict[str, Any]]:
     def check(where: str, key: str, value: Any) -> dict[str, Any]:
         if not isinstance(value, Mapping):
-            raise ValueError(f"{_where(where, key)} must be a mapping with keys among {sorted(schema)}, got {value!r}")
+            raise ValueError(
+                f"{_where(where, key)} must be a mapping with keys among {sorted(schema)}, got {_shown(value)}"
+            )
         _reject_unknown(value, schema, f"{where}: {key}")
         return {k: schema[k](where, f"{key}.{k}", v) for k, v in value.items()}
 
@@ -312,7 +367,7 @@ def _policy_kwargs_schema(algo: str) -> dict[str, Callable[[str, str, Any], Any]
     if algo == "ppo":
         schema["ortho_init"] = _bool
     else:
-        schema["n_critics"] = _int(1)
+        schema["n_critics"] = _int(1, MAX_CRITICS)
         schema["share_features_extractor"] = _bool
     return schema
 
@@ -322,22 +377,22 @@ COMMON_SCHEMA: dict[str, Callable[[str, str, Any], Any]] = {
     "policy": _choice(*POLICIES),
     "frame_stack": _int(1, 64),
     "normalize": _normalize,
-    "learning_rate": _schedule,
-    "batch_size": _int(2),
+    "learning_rate": _learning_rate,
+    "batch_size": _int(2, MAX_BATCH_SIZE),
     "gamma": _float(0.0, 1.0, lo_open=True),
     # behaviour cloning (used with --bc-demos only)
-    "bc_epochs": _int(1),
-    "bc_batch_size": _int(1),
-    "bc_lr": _float(0.0, lo_open=True),
+    "bc_epochs": _int(1, MAX_EPOCHS),
+    "bc_batch_size": _int(1, MAX_BATCH_SIZE),
+    "bc_lr": _float(0.0, MAX_LEARNING_RATE, lo_open=True),
 }
 ALGO_SCHEMAS: dict[str, dict[str, Callable[[str, str, Any], Any]]] = {
     "ppo": {
-        "n_steps": _int(1),
+        "n_steps": _int(1, MAX_ROLLOUT_STEPS),
         "gae_lambda": _float(0.0, 1.0),
         "ent_coef": _float(0.0),
         "clip_range": _schedule,
         "clip_range_vf": _optional(_schedule),
-        "n_epochs": _int(1),
+        "n_epochs": _int(1, MAX_EPOCHS),
         "vf_coef": _float(0.0),
         "max_grad_norm": _float(0.0, lo_open=True),
         "target_kl": _optional(_float(0.0, lo_open=True)),
@@ -346,7 +401,7 @@ ALGO_SCHEMAS: dict[str, dict[str, Callable[[str, str, Any], Any]]] = {
         "sde_sample_freq": _int(1, also=(-1,)),
     },
     "sac": {
-        "buffer_size": _int(1),
+        "buffer_size": _int(1, MAX_BUFFER_SIZE),
         "learning_starts": _int(0),
         "train_freq": _train_freq,
         "gradient_steps": _int(1, also=(-1,)),
@@ -358,7 +413,7 @@ ALGO_SCHEMAS: dict[str, dict[str, Callable[[str, str, Any], Any]]] = {
         "sde_sample_freq": _int(1, also=(-1,)),
     },
     "td3": {
-        "buffer_size": _int(1),
+        "buffer_size": _int(1, MAX_BUFFER_SIZE),
         "learning_starts": _int(0),
         "train_freq": _train_freq,
         "gradient_steps": _int(1, also=(-1,)),
@@ -420,8 +475,10 @@ def validate_hyperparams(params: Mapping[str, Any], algo: str, where: str = "hyp
         n_steps = out.get("n_steps", 2048)
         n_envs = out.get("n_envs", 1)
         batch = out.get("batch_size", 64)
-        if n_steps * n_envs < 2:
-            raise ValueError(f"{where}: 'n_steps' × 'n_envs' must be ≥ 2, got {n_steps} × {n_envs}")
+        if not 2 <= n_steps * n_envs <= MAX_ROLLOUT_STEPS:
+            raise ValueError(
+                f"{where}: 'n_steps' × 'n_envs' must be in [2, {MAX_ROLLOUT_STEPS}], got {n_steps} × {n_envs}"
+            )
         if batch > n_steps * n_envs:
             raise ValueError(
                 f"{where}: 'batch_size' {batch} exceeds one rollout, 'n_steps' × 'n_envs' = {n_steps * n_envs}"
@@ -448,17 +505,9 @@ def load_hyperparams(path: str | os.PathLike, algo: str, env_id: str) -> dict[st
     only in the section used); top-level keys must be ``default`` or a
     registered gymnasium id.  Raises ``ValueError`` naming the file and key.
     """
-    import yaml
-
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"hyper-parameter file {str(path)!r} cannot be read ({exc.strerror})") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"hyper-parameter file {str(path)!r} is not valid YAML ({exc})") from exc
+    # Bounded and alias-free: a small file cannot expand into gigabytes (agents.safe_yaml).
+    data = load_yaml_file(path, f"hyper-parameter file {str(path)!r}")
     if data is None:
         data = {}
     if not isinstance(data, Mapping):
@@ -480,19 +529,14 @@ def load_hyperparams(path: str | os.PathLike, algo: str, env_id: str) -> dict[st
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``["key=value", ...]`` as {key: yaml.safe_load(value)}; ``ValueError`` on a missing ``=`` or bad YAML."""
-    import yaml
-
+    """``["key=value", ...]`` as {key: YAML value}; ``ValueError`` on a missing ``=`` or bad YAML (no aliases)."""
     out: dict[str, Any] = {}
     for item in items:
         key, sep, text = str(item).partition("=")
         key = key.strip()
         if not sep or not key:
             raise ValueError(f"--set expects KEY=VALUE (e.g. learning_rate=1.0e-4), got {item!r}")
-        try:
-            out[key] = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise ValueError(f"--set {key}: the value {text!r} is not valid YAML ({exc})") from exc
+        out[key] = load_yaml(text, f"--set {key}: the value")
     return out
 
 
@@ -685,7 +729,7 @@ def _now() -> str:
 
 
 def env_short_name(env_id: str) -> str:
-    """``SpaceCapture-CaseB-v0`` → ``CaseB`` (for run directory names)."""
+    """``SpaceCapture-CaseB-v1`` → ``CaseB`` (for run directory names)."""
     name = re.sub(r"-v\d+$", "", re.sub(r"^SpaceCapture-?", "", env_id))
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", name)
     return name or "SpaceCapture"
@@ -775,21 +819,24 @@ def _model_bytes(model: Any) -> bytes:
 
 
 def write_model(model: Any, vecnorm: Any, zip_path: Path, sidecar: Mapping[str, Any]) -> dict[str, str | None]:
-    """Write ``<zip>``, ``<zip>_vecnormalize.pkl`` (if normalizing) and the ``<zip>.json`` sidecar, each atomically.
+    """Write ``<zip>``, ``<zip>_vecnormalize.json`` (if normalizing) and the ``<zip>.json`` sidecar, each atomically.
 
-    Returns the file names written ({"model", "vecnormalize", "sidecar"}).
+    The statistics are plain JSON (:mod:`agents.normalization`), never a
+    pickle.  Returns the file names written ({"model", "vecnormalize", "sidecar"}).
     """
-    from .evaluate import sidecar_paths
+    from .normalization import normalization_text, stats_paths
+    from .sb3_loading import sidecar_paths
 
-    json_path, norm_path = sidecar_paths(zip_path)
+    json_path = sidecar_paths(zip_path)[0]
+    norm_path, old_pickle = stats_paths(zip_path)
     atomic_write_bytes(zip_path, _model_bytes(model))
     norm_name = None
     if vecnorm is not None:
-        # VecNormalize pickles without its venv (its __getstate__), as VecNormalize.save does.
-        atomic_write_bytes(norm_path, pickle.dumps(vecnorm, protocol=pickle.HIGHEST_PROTOCOL))
+        atomic_write_text(norm_path, normalization_text(vecnorm))
         norm_name = norm_path.name
     elif norm_path.exists():
         norm_path.unlink()  # a stale one would be applied by the evaluator
+    old_pickle.unlink(missing_ok=True)  # an old-format file beside a new model would be refused or misapplied
     atomic_write_text(json_path, _json_text(dict(sidecar)))
     return {"model": zip_path.name, "vecnormalize": norm_name, "sidecar": json_path.name}
 
@@ -857,10 +904,12 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {options.vec!r}")
     if not _is_int(options.torch_threads) or options.torch_threads < 1:
         raise ValueError(f"--torch-threads must be an int ≥ 1, got {options.torch_threads!r}")
+    from .devices import check_device
+
+    check_device(options.device)
     default_step = max(1, round(DEFAULT_FRACTION * options.timesteps))
     run_dir = Path(options.run_dir) if options.run_dir else default_run_dir(options.algo, options.env_id, options.seed)
-    if run_dir.exists() and (not run_dir.is_dir() or any(run_dir.iterdir())):
-        raise ValueError(f"--run-dir {str(run_dir)!r} exists and is not empty (continue it with --resume)")
+    check_free_for_train(run_dir, resolved["normalize"] is not False)
     return {
         "algo": options.algo,
         "env_id": options.env_id,
@@ -886,10 +935,11 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
 class Run:
     """The files of one run directory and the bookkeeping around a training session."""
 
-    def __init__(self, run_dir: Path, config: dict[str, Any], meta: dict[str, Any]) -> None:
+    def __init__(self, run_dir: Path, config: dict[str, Any], meta: dict[str, Any], trust_pickle: bool = False) -> None:
         self.dir = Path(run_dir)
         self.config = config
         self.meta = meta
+        self.trust_pickle = trust_pickle  # --resume may unpickle old-format checkpoint files
         self.algo: str = config["algo"]
         self.env_id: str = config["env_id"]
         self.env_kwargs: dict[str, Any] | None = config.get("env_kwargs")
@@ -923,16 +973,16 @@ class Run:
         names = write_model(model, vecnorm, self.checkpoints / f"{stem}.zip", self.sidecar(model))
         replay = None
         # Called from a callback, the buffer lacks the transition of the current step (SB3 stores it after the
-        # callback): a resume loses that one transition, nothing else.
+        # callback): a resume loses that one transition, nothing else.  Arrays in an .npz, not SB3's pickle.
         if self.algo in OFF_POLICY and getattr(model, "replay_buffer", None) is not None:
-            buffer = io.BytesIO()
-            model.save_replay_buffer(buffer)
-            replay = f"{stem}_replay_buffer.pkl"
-            atomic_write_bytes(self.checkpoints / replay, buffer.getvalue())
+            from .safe_load import replay_buffer_bytes
+
+            replay = f"{stem}_replay_buffer.npz"
+            atomic_write_bytes(self.checkpoints / replay, replay_buffer_bytes(model.replay_buffer))
         pointer = {"timesteps": steps, **names, "replay_buffer": replay, "time": _now()}
         atomic_write_text(self.checkpoints / "latest.json", _json_text(pointer))
         # Only the latest replay buffer is kept (SAC/TD3 buffers reach ~100 MB); models are small and all kept.
-        for old in self.checkpoints.glob("step_*_replay_buffer.pkl"):
+        for old in self.checkpoints.glob("step_*_replay_buffer.*"):
             if old.name != replay:
                 old.unlink(missing_ok=True)
         return pointer
@@ -969,6 +1019,11 @@ class Run:
         atomic_write_text(self.dir / "eval_log.json", _json_text(doc))
 
     def evaluate(self, model: Any, vecnorm: Any) -> dict[str, Any]:
+        """Evaluate ``model`` now and write the row to the log, *before* the checkpoint of the same step.
+
+        Written in that order, a kill can lose neither: a row whose checkpoint
+        was never written is dropped at the resume and computed again.
+        """
         start = time.perf_counter()
         result = evaluate_model(
             model,
@@ -993,22 +1048,6 @@ def _csv_cell(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:.6g}"
     return str(value)
-
-
-def read_latest_checkpoint(run_dir: str | os.PathLike) -> dict[str, Any]:
-    """``checkpoints/latest.json`` of ``run_dir`` with paths resolved; ``ValueError`` if missing or incomplete."""
-    folder = Path(run_dir) / "checkpoints"
-    pointer_path = folder / "latest.json"
-    if not pointer_path.is_file():
-        raise ValueError(f"{str(run_dir)!r} has no checkpoint yet ({str(pointer_path)!r} is missing)")
-    pointer = json.loads(pointer_path.read_text(encoding="utf-8"))
-    for key in ("model", "vecnormalize", "replay_buffer", "sidecar"):
-        name = pointer.get(key)
-        if name is not None:
-            if not (folder / name).is_file():
-                raise ValueError(f"checkpoint file {str(folder / name)!r} named by latest.json is missing")
-            pointer[key + "_path"] = str(folder / name)
-    return pointer
 
 
 # =========================================================================== the training loop
@@ -1060,9 +1099,7 @@ def _run_callback(run: Run, vecnorm: Any, progress: bool) -> Any:
             if now >= run.total:
                 # The last rollout's update is still to come: the final checkpoint and evaluation follow learn().
                 return True
-            if now >= self.next_checkpoint:
-                run.save_checkpoint(self.model, vecnorm)
-                self.next_checkpoint = self._next(now, run.config["checkpoint_every"])
+            # The evaluation first: its row is on disk before the checkpoint that would skip past it.
             if now >= self.next_eval:
                 row = run.evaluate(self.model, vecnorm)
                 _report_eval(row, self.bar)
@@ -1073,6 +1110,9 @@ def _run_callback(run: Run, vecnorm: Any, progress: bool) -> Any:
                 self.logger.dump(now)
                 self._postfix(row)
                 self.next_eval = self._next(now, run.config["eval_every"])
+            if now >= self.next_checkpoint:
+                run.save_checkpoint(self.model, vecnorm)
+                self.next_checkpoint = self._next(now, run.config["checkpoint_every"])
             return True
 
         def _on_training_end(self) -> None:
@@ -1118,10 +1158,9 @@ def _learn(run: Run, model: Any, vecnorm: Any, fresh: bool, progress: bool) -> N
         run.write_meta()
         raise
     steps = int(model.num_timesteps)
+    _evaluate_if_due(run, model, vecnorm, final=True)  # before the checkpoint, as in the callback
     write_model(model, vecnorm, run.dir / "model.zip", run.sidecar(model))
     run.save_checkpoint(model, vecnorm)
-    if run.config["eval_every"] and (not run.eval_rows or run.eval_rows[-1]["timesteps"] != steps):
-        _report_eval(run.evaluate(model, vecnorm))
     session.update(_session_end(model, start, session, completed=True))
     run.meta.setdefault("sessions", []).append(session)
     run.meta.update(
@@ -1135,6 +1174,16 @@ def _learn(run: Run, model: Any, vecnorm: Any, fresh: bool, progress: bool) -> N
     if run.eval_rows:
         run.meta["final_eval"] = {k: v for k, v in run.eval_rows[-1].items() if k != "aggregate"}
     run.write_meta()
+
+
+def _evaluate_if_due(run: Run, model: Any, vecnorm: Any, final: bool = False) -> None:
+    """Evaluate at the model's step unless the log has it: at the end, or at an eval step a resume starts on."""
+    every = run.config["eval_every"]
+    steps = int(model.num_timesteps)
+    if not every or any(row["timesteps"] == steps for row in run.eval_rows):
+        return
+    if final or steps % every == 0:
+        _report_eval(run.evaluate(model, vecnorm))
 
 
 def _session_end(model: Any, start: float, session: Mapping[str, Any], completed: bool) -> dict[str, Any]:
@@ -1212,61 +1261,48 @@ def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, 
 
 
 def train(options: TrainOptions) -> Path:
-    """Start a run: validate, write the run directory, optionally clone the expert, train; returns the run dir."""
+    """Start a run: validate, write the run directory, optionally clone the expert, train; returns the run dir.
+
+    The folder's lock is held from before the first file is written to the
+    end; a folder a run left without a checkpoint is started over.
+    """
     config = prepare_training(options)
     run_dir = Path(config["run_dir"])
-    run_dir.mkdir(parents=True, exist_ok=True)
-    command = [str(c) for c in (options.command or sys.argv)]
-    atomic_write_text(run_dir / "config.yml", _yaml_text(config))
-    atomic_write_text(run_dir / "command.txt", shlex.join(command) + "\n")
-    meta = run_metadata()
-    meta.update(
-        {
-            "command": command,
-            "run_dir": str(run_dir),
-            "algo": config["algo"],
-            "env_id": config["env_id"],
-            "seed": config["seed"],
-            "total_timesteps": config["total_timesteps"],
-            "bc_demos": 0,
-            "completed": False,
-            "resumes": [],
-        }
-    )
-    run = Run(run_dir, config, meta)
-    run.write_meta()
-    print(f"run directory: {run_dir}", flush=True)
-    return _start(run, fresh=True, progress=options.progress)
+    with RunLock(run_dir):
+        # Checked again under the lock: another process may have started the same folder meanwhile.
+        check_free_for_train(run_dir, config["hyperparams"]["normalize"] is not False, probe_lock=False)
+        stale = clear_for_restart(run_dir)
+        if stale:
+            print(f"note: {run_dir} had no checkpoint (a run stopped early): starting it over", flush=True)
+        sweep_temp_files(run_dir)
+        command = [str(c) for c in (options.command or sys.argv)]
+        atomic_write_text(run_dir / "config.yml", _yaml_text(config))
+        atomic_write_text(run_dir / "command.txt", shlex.join(command) + "\n")
+        meta = run_metadata()
+        meta.update(
+            {
+                "command": command,
+                "run_dir": str(run_dir),
+                "algo": config["algo"],
+                "env_id": config["env_id"],
+                "seed": config["seed"],
+                "total_timesteps": config["total_timesteps"],
+                "bc_demos": 0,
+                "completed": False,
+                "resumes": [],
+            }
+        )
+        run = Run(run_dir, config, meta)
+        run.write_meta()
+        print(f"run directory: {run_dir}", flush=True)
+        return _train_session(run, fresh=True, progress=options.progress)
 
 
-LOCK_NAME = ".lock"  # pid and host of the process training in a run directory, removed when it stops
-
-
-def _running_pid(run_dir: Path) -> int | None:
-    """Pid of a live process on this host that holds ``run_dir``'s lock (a killed run leaves a stale one)."""
-    try:
-        lock = json.loads((run_dir / LOCK_NAME).read_text(encoding="utf-8"))
-        pid = int(lock["pid"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-    if lock.get("host") != platform.node() or pid == os.getpid():
-        return None
-    try:
-        os.kill(pid, 0)  # signal 0: only asks whether the process exists
-    except ProcessLookupError:
-        return None
-    except PermissionError:
-        return pid
-    return pid
-
-
-def _start(run: Run, fresh: bool, progress: bool) -> Path:
-    lock = run.dir / LOCK_NAME
-    atomic_write_text(lock, json.dumps({"pid": os.getpid(), "host": platform.node(), "time": _now()}) + "\n")
-    try:
-        return _train_session(run, fresh, progress)
-    finally:
-        lock.unlink(missing_ok=True)
+def _training_objects(hp: Mapping[str, Any], algo: str, action_dim: int) -> dict[str, Any]:
+    """The run's own SB3 objects that a checkpoint stores pickled (rebuilt here, never unpickled)."""
+    kwargs = model_kwargs(hp, algo, action_dim)
+    keys = ("learning_rate", "clip_range", "clip_range_vf", "train_freq", "action_noise")
+    return {key: kwargs[key] for key in keys if key in kwargs}
 
 
 def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
@@ -1290,70 +1326,126 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
             if config["bc_demos"]:
                 _behaviour_cloning(run, model, vecnorm, config)
                 run.write_meta()
-            run.save_checkpoint(model, vecnorm)
             if config["eval_every"]:
-                _report_eval(run.evaluate(model, vecnorm))
+                _report_eval(run.evaluate(model, vecnorm))  # before checkpoint 0, as at every step
+            run.save_checkpoint(model, vecnorm)
         else:
-            pointer = run.latest_checkpoint()
-            if vecnorm is not None:
-                if pointer.get("vecnormalize_path") is None:
-                    raise ValueError("the run normalizes observations but its checkpoint has no vecnormalize file")
-                from stable_baselines3.common.vec_env import VecNormalize
+            from .run_folder import load_newest_sound_checkpoint
 
-                vecnorm = VecNormalize.load(pointer["vecnormalize_path"], vecnorm.venv)
-                vecnorm.training = True
-                venv = vecnorm
-            model = cls.load(pointer["model_path"], env=venv, device=config["device"], tensorboard_log=tb)
-            if pointer.get("replay_buffer_path"):
-                model.load_replay_buffer(pointer["replay_buffer_path"])
+            training = _training_objects(hp, run.algo, int(np.prod(venv.action_space.shape)))
+            model, venv, used, skipped = load_newest_sound_checkpoint(
+                run.dir,
+                run.algo,
+                venv,
+                vecnorm,
+                config["device"],
+                training,
+                run.trust_pickle,
+                replay_buffer=run.algo in OFF_POLICY,
+                tensorboard_log=tb,
+            )
+            vecnorm = venv if vecnorm is not None else None
+            run.meta["resumes"][-1].update({"from_timesteps": used["timesteps"], "skipped_checkpoints": skipped})
+            run.write_meta()
             model.set_random_seed(seed)
             run.load_eval_log(up_to=int(model.num_timesteps))
             run.write_eval_log()
             print(f"resuming {run.dir} at {model.num_timesteps} of {run.total} steps", flush=True)
+            _evaluate_if_due(run, model, vecnorm)  # an evaluation point a kill prevented (older runs)
         _learn(run, model, vecnorm, fresh=fresh, progress=progress)
     finally:
         venv.close()
     return run.dir
 
 
-def prepare_resume(run_dir: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]]:
-    """(config, meta) of ``run_dir`` for ``--resume``; ``ValueError`` if it is not a run with a checkpoint."""
-    import yaml
+def _read_run(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(config, meta) of the run folder ``folder``, validated; ``ValueError`` naming the problem."""
+    from .devices import check_device
 
-    folder = Path(run_dir)
     if not (folder / "config.yml").is_file():
         raise ValueError(f"--resume {str(folder)!r}: not a run directory (no config.yml)")
-    config = yaml.safe_load((folder / "config.yml").read_text(encoding="utf-8"))
+    config = load_yaml_file(folder / "config.yml", f"--resume {str(folder)!r}: config.yml")
     if not isinstance(config, dict) or config.get("algo") not in ALGOS:
         raise ValueError(f"--resume {str(folder)!r}: config.yml is not a training configuration")
     config["hyperparams"] = validate_hyperparams(config["hyperparams"], config["algo"], "config.yml hyperparams")
-    pid = _running_pid(folder)
-    if pid is not None:
-        raise ValueError(
-            f"--resume {str(folder)!r}: the run is still training (pid {pid}); stop it first, or delete "
-            f"{str(folder / LOCK_NAME)!r} if that process is not this run"
-        )
-    read_latest_checkpoint(folder)
+    check_device(config.get("device", "cpu"), f"--resume {str(folder)!r}: config.yml device")
     meta_path = folder / "meta.json"
-    meta = json.loads(meta_path.read_text(encoding="utf-8")) if meta_path.is_file() else run_metadata()
+    meta: dict[str, Any] = {}
+    if meta_path.is_file():
+        try:
+            meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        except ValueError:
+            meta = {}  # a meta.json cut short by an old version: start a fresh record
+    return config, (meta if isinstance(meta, dict) and meta else run_metadata())
+
+
+def prepare_resume(run_dir: str | os.PathLike) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(config, meta) of ``run_dir`` for ``--resume``; ``ValueError`` if it is not a run or another process has it.
+
+    A run without a (sound) checkpoint is accepted: :func:`resume` starts it over.
+    """
+    folder = Path(run_dir)
+    config, meta = _read_run(folder)
+    if locked_by_other(folder):
+        lock = RunLock(folder)
+        raise RunLockedError(f"--resume {str(folder)!r}: the run is still training{lock._holder()}; stop it first")
     return config, meta
 
 
-def resume(run_dir: str | os.PathLike, progress: bool = True, command: Sequence[str] | None = None) -> Path:
-    """Continue the run in ``run_dir`` from its latest checkpoint to its total timesteps; returns the run dir."""
-    config, meta = prepare_resume(run_dir)
+def _refuse_pickles(checkpoint: Mapping[str, Any]) -> None:
+    """``PickleRefusedError`` if ``checkpoint`` keeps statistics or a replay buffer in the old pickled formats."""
+    from .safe_load import TRUST_HINT, PickleRefusedError
+
+    files = (checkpoint["vecnormalize_path"], checkpoint["replay_buffer_path"])
+    pickled = [p for p in files if p and p.endswith(".pkl")]
+    if pickled:
+        raise PickleRefusedError(
+            f"checkpoint {checkpoint['stem']} keeps {', '.join(Path(p).name for p in pickled)} as pickles (an older "
+            f"version's format), which can run code when loaded; refused, {TRUST_HINT}"
+        )
+
+
+def resume(
+    run_dir: str | os.PathLike,
+    progress: bool = True,
+    command: Sequence[str] | None = None,
+    trust_pickle: bool = False,
+) -> Path:
+    """Continue the run in ``run_dir`` from its newest sound checkpoint to its total timesteps; returns the run dir.
+
+    Holds the folder's lock throughout (a second resume gets
+    :class:`~agents.run_folder.RunLockedError`); a run without a sound
+    checkpoint starts over from step 0 with its ``config.yml``.
+    ``trust_pickle`` allows old pickled statistics and replay buffers.
+    """
     folder = Path(run_dir)
-    command = [str(c) for c in (command or sys.argv)]
-    previous = (folder / "command.txt").read_text(encoding="utf-8") if (folder / "command.txt").is_file() else ""
-    atomic_write_text(folder / "command.txt", previous + shlex.join(command) + "\n")
-    pointer = read_latest_checkpoint(folder)
-    meta.setdefault("resumes", []).append(
-        {"time": _now(), "from_timesteps": pointer["timesteps"], "command": command, "git_commit": git_state()[0]}
-    )
-    meta["completed"] = False
-    run = Run(folder, config, meta)
-    run.write_meta()
-    return _start(run, fresh=False, progress=progress)
+    prepare_resume(folder)
+    with RunLock(folder):
+        config, meta = _read_run(folder)  # read under the lock, so no other writer's update is lost
+        sweep_temp_files(folder)
+        normalizes = config["hyperparams"]["normalize"] is not False
+        sound, damaged = sound_checkpoints(folder, normalizes, first_only=True)
+        if sound and not trust_pickle:
+            _refuse_pickles(sound[0])  # before anything is written: a refused resume leaves no trace
+        command = [str(c) for c in (command or sys.argv)]
+        previous = (folder / "command.txt").read_text(encoding="utf-8") if (folder / "command.txt").is_file() else ""
+        atomic_write_text(folder / "command.txt", previous + shlex.join(command) + "\n")
+        meta["completed"] = False
+        if not sound:
+            if not restartable(folder, normalizes):
+                raise ValueError(f"--resume {str(folder)!r}: no sound checkpoint ({'; '.join(damaged)})")
+            print(f"note: {folder} has no sound checkpoint (a run stopped early): starting it over", flush=True)
+            clear_for_restart(folder, keep=("config.yml", "command.txt", "meta.json"))
+            meta.setdefault("restarts", []).append({"time": _now(), "command": command, "damaged": damaged})
+            run = Run(folder, config, meta)
+            run.write_meta()
+            return _train_session(run, fresh=True, progress=progress)
+        meta.setdefault("resumes", []).append(
+            {"time": _now(), "from_timesteps": sound[0]["timesteps"], "command": command, "git_commit": git_state()[0]}
+        )
+        run = Run(folder, config, meta, trust_pickle=trust_pickle)
+        run.write_meta()
+        return _train_session(run, fresh=False, progress=progress)
 
 
 # =========================================================================== command line
@@ -1462,6 +1554,12 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help="torch intra-op threads (default: 1; small MLPs gain little from more)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="with --resume: allow checkpoint files in the old pickled formats (*_vecnormalize.pkl, "
+        "*_replay_buffer.pkl, models with pickled fields); unpickling can run code, so only for runs you made",
+    )
 
 
 def options_from_args(args: argparse.Namespace) -> TrainOptions:
@@ -1517,14 +1615,20 @@ def run_train_command(args: argparse.Namespace, parser: argparse.ArgumentParser)
             prepare_training(options)  # validate everything before anything is written
     except ValueError as exc:
         parser.error(str(exc))
+    if args.trust_pickle and args.resume is None:
+        parser.error("--trust-pickle only applies to --resume (a new run writes no pickles)")
     try:
         if args.resume is not None:
-            run_dir = resume(args.resume, progress=not args.no_progress, command=command)
+            run_dir = resume(
+                args.resume, progress=not args.no_progress, command=command, trust_pickle=args.trust_pickle
+            )
         else:
             run_dir = train(options)
-    except KeyboardInterrupt:
-        print("\ninterrupted: a checkpoint was saved; continue with --resume", file=sys.stderr)
-        return 130
+    except ValueError as exc:  # a refusal (lock, pickle) or a failure with its cause named: no traceback
+        parser.error(str(exc))
+    except KeyboardInterrupt as exc:
+        print("\ninterrupted: the last checkpoint is kept; continue with --resume", file=sys.stderr)
+        return EXIT_SIGNAL_BASE + getattr(exc, "signum", signal.SIGINT)
     print(f"done: {run_dir / 'model.zip'} (spacecapture evaluate --policy {run_dir / 'model.zip'})")
     return 0
 

@@ -26,8 +26,9 @@ from agents.evaluate import (
     summarize,
     validate_arguments,
 )
+from agents.normalization import normalization_text
 
-ENV_ID = "SpaceCapture-Paper-v0"
+ENV_ID = "SpaceCapture-Paper-v1"
 SHORT = {"time_limit_s": 5.0, "max_episode_steps": 100}  # 100 decisions at 20 Hz
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 FRAME_STACK = 2
@@ -63,8 +64,8 @@ def wrapped_model(tmp_path_factory):
     venv = VecFrameStack(norm, FRAME_STACK)
     _train_ppo(venv, path)
     json_path, norm_path = sidecar_paths(path)
-    json_path.write_text(json.dumps({"algo": "ppo", "frame_stack": FRAME_STACK}))
-    norm.save(str(norm_path))
+    json_path.write_text(json.dumps({"algo": "ppo", "frame_stack": FRAME_STACK, "vecnormalize": True}))
+    norm_path.write_text(normalization_text(norm))  # the plain format training writes (agents.normalization)
     return path, venv, norm
 
 

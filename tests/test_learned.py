@@ -31,9 +31,9 @@ def test_ship_best_copies_the_best_run_with_sidecars(tmp_path):
         run = tmp_path / f"ppo-CaseB-s{seed}"
         run.mkdir()
         (run / "model.zip").write_bytes(f"model {seed}".encode())
-        (run / "model.json").write_text(json.dumps({"algo": "ppo", "env_id": "SpaceCapture-CaseB-v0", "seed": seed}))
+        (run / "model.json").write_text(json.dumps({"algo": "ppo", "env_id": "SpaceCapture-CaseB-v1", "seed": seed}))
         (run / "command.txt").write_text(f"spacecapture train --seed {seed}\n")
-        info = {"run": str(run), "algo": "ppo", "env_id": "SpaceCapture-CaseB-v0", "variant": "", "frame_stack": 4}
+        info = {"run": str(run), "algo": "ppo", "env_id": "SpaceCapture-CaseB-v1", "variant": "", "frame_stack": 4}
         aggregate = {"success_rate": {"mean": success}, "episode_return": {"mean": 0.0}}
         reports.append({"info": info, "aggregate": aggregate})
     shipped = ship_best(reports, tmp_path / "pretrained")
@@ -48,7 +48,7 @@ def test_run_info_tells_behaviour_cloned_runs_apart(tmp_path):
     for name, demos in (("plain", 0), ("cloned", 10)):
         run = tmp_path / name
         run.mkdir()
-        (run / "model.json").write_text(json.dumps({"algo": "ppo", "env_id": "SpaceCapture-CaseB-v0", "seed": 0}))
+        (run / "model.json").write_text(json.dumps({"algo": "ppo", "env_id": "SpaceCapture-CaseB-v1", "seed": 0}))
         (run / "config.yml").write_text(f"bc_demos: {demos}\nrun:\n  bc_demos: null\n")
     assert run_info(tmp_path / "plain")["variant"] == ""
     assert run_info(tmp_path / "cloned")["variant"] == "bc"

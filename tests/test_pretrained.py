@@ -16,7 +16,7 @@ MODELS = pretrained_models()
 @pytest.mark.skipif(not MODELS, reason="no shipped models in agents/pretrained")
 @pytest.mark.parametrize("path", MODELS, ids=[Path(p).stem for p in MODELS])
 def test_shipped_model_loads_and_acts(path):
-    env = gym.make("SpaceCapture-CaseB-v0")
+    env = gym.make("SpaceCapture-CaseB-v1")
     policy = load_policy(path, env)
     obs, _ = env.reset(seed=0)
     policy.reset()
@@ -30,6 +30,6 @@ def test_shipped_model_loads_and_acts(path):
 @pytest.mark.skipif(not MODELS, reason="no shipped models in agents/pretrained")
 def test_shipped_model_evaluates_like_the_expert():
     short = {"time_limit_s": 5.0}
-    learned = evaluate("SpaceCapture-Paper-v0", MODELS[0], 1, env_kwargs=short, progress=False)
-    expert = evaluate("SpaceCapture-Paper-v0", "cpc", 1, env_kwargs=short, progress=False)
+    learned = evaluate("SpaceCapture-Paper-v1", MODELS[0], 1, env_kwargs=short, progress=False)
+    expert = evaluate("SpaceCapture-Paper-v1", "cpc", 1, env_kwargs=short, progress=False)
     assert learned["per_episode"][0].keys() == expert["per_episode"][0].keys()

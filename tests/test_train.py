@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import shutil
 import signal
 import subprocess
@@ -40,7 +39,7 @@ from agents.train import (
 )
 
 REPO = Path(__file__).resolve().parents[1]
-ENV_ID = "SpaceCapture-Paper-v0"
+ENV_ID = "SpaceCapture-Paper-v1"
 SHORT = {"time_limit_s": 5.0}  # 100 decisions at 20 Hz; the evaluator sets max_episode_steps from it
 SHORT_JSON = json.dumps(SHORT)
 TINY = {
@@ -77,7 +76,8 @@ def test_smoke_run_writes_the_run_directory(runs, algo):
     run_dir = runs[algo]
     for name in RUN_FILES:
         assert (run_dir / name).is_file(), name
-    assert (run_dir / "model_vecnormalize.pkl").is_file()  # the defaults normalize observations
+    assert (run_dir / "model_vecnormalize.json").is_file()  # the defaults normalize observations
+    assert not list(run_dir.rglob("*.pkl"))  # nothing a run writes is a pickle
     assert any((run_dir / "tb").rglob("events.out.tfevents.*"))
     sidecar = json.loads((run_dir / "model.json").read_text())
     assert sidecar["algo"] == algo and sidecar["frame_stack"] == 4 and sidecar["env_id"] == ENV_ID
@@ -88,7 +88,7 @@ def test_smoke_run_writes_the_run_directory(runs, algo):
     steps = sorted(int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("step_*.zip"))
     assert steps[0] == 0 and 128 in steps and steps[-1] == pointer["timesteps"]
     assert (pointer["replay_buffer"] is not None) == (algo != "ppo")
-    assert len(list((run_dir / "checkpoints").glob("*_replay_buffer.pkl"))) == (0 if algo == "ppo" else 1)
+    assert len(list((run_dir / "checkpoints").glob("*_replay_buffer.npz"))) == (0 if algo == "ppo" else 1)
     assert not list(run_dir.rglob("*.tmp"))  # every atomic write finished
 
     meta = json.loads((run_dir / "meta.json").read_text())
@@ -157,14 +157,14 @@ def test_save_load_round_trip_gives_the_same_actions(tmp_path, algo):
 
 # --------------------------------------------------------------------------- hyper-parameters
 def test_default_hyperparameters_load_and_match_the_brief():
-    ppo = load_hyperparams(default_hyperparams_path("ppo"), "ppo", "SpaceCapture-CaseB-v0")
+    ppo = load_hyperparams(default_hyperparams_path("ppo"), "ppo", "SpaceCapture-CaseB-v1")
     assert (ppo["n_envs"], ppo["n_steps"], ppo["batch_size"], ppo["learning_rate"]) == (4, 1024, 256, 3e-4)
     assert ppo["ent_coef"] == 0.0 and ppo["policy_kwargs"]["log_std_init"] == -1.0 and ppo["frame_stack"] == 4
     assert ppo["normalize"] == {"norm_obs": True, "norm_reward": False} and 0.995 <= ppo["gamma"] <= 0.999
-    sac = load_hyperparams(default_hyperparams_path("sac"), "sac", "SpaceCapture-CaseB-v0")
+    sac = load_hyperparams(default_hyperparams_path("sac"), "sac", "SpaceCapture-CaseB-v1")
     assert (sac["buffer_size"], sac["batch_size"], sac["learning_starts"]) == (300_000, 256, 5000)
     assert (sac["train_freq"], sac["gradient_steps"], sac["learning_rate"]) == (1, 1, 3e-4)
-    td3 = load_hyperparams(default_hyperparams_path("td3"), "td3", "SpaceCapture-CaseB-v0")
+    td3 = load_hyperparams(default_hyperparams_path("td3"), "td3", "SpaceCapture-CaseB-v1")
     assert td3["noise_std"] == 0.1
     kwargs = model_kwargs(td3, "td3", 3)
     assert "noise_std" not in kwargs and type(kwargs["action_noise"]).__name__ == "NormalActionNoise"
@@ -175,7 +175,7 @@ def test_default_hyperparameters_load_and_match_the_brief():
 
 def test_yaml_with_a_misspelt_key_is_rejected(tmp_path, capsys):
     bad = tmp_path / "bad.yml"
-    bad.write_text("default:\n  n_envs: 1\nSpaceCapture-Paper-v0:\n  learning_rat: 1.0e-4\n")
+    bad.write_text("default:\n  n_envs: 1\nSpaceCapture-Paper-v1:\n  learning_rat: 1.0e-4\n")
     with pytest.raises(ValueError, match=r"'learning_rat'.*did you mean 'learning_rate'.*allowed"):
         load_hyperparams(bad, "ppo", ENV_ID)
     with pytest.raises(SystemExit) as exc:
@@ -365,23 +365,35 @@ def test_resume_of_an_off_policy_run_keeps_its_replay_buffer(runs, tmp_path):
     assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
     pointer = read_latest_checkpoint(run_dir)
     assert pointer["timesteps"] == 384
-    with open(pointer["replay_buffer_path"], "rb") as handle:
-        buffer = pickle.load(handle)
-    assert buffer.pos == 384  # 256 transitions loaded from the checkpoint + 128 new ones
-    assert not (run_dir / ".lock").exists()
+    with np.load(pointer["replay_buffer_path"], allow_pickle=False) as buffer:
+        assert int(buffer["pos"]) == 384  # 256 transitions loaded from the checkpoint + 128 new ones
+        assert buffer["observations"].shape[0] == 384
+    assert not (run_dir / ".owner.json").exists()  # the lock is released (its file stays, as flock needs)
 
 
 def test_resume_refuses_a_run_that_is_still_training(runs, tmp_path, capsys):
-    import platform
-
     run_dir = tmp_path / "busy"
     shutil.copytree(runs["ppo"], run_dir)
-    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    # Another process holds the run's lock, as a training process does (filelock, an OS lock on RUN/.lock).
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from agents.run_folder import RunLock; "
+         "lock = RunLock(sys.argv[1]).acquire(); print('held', flush=True); time.sleep(30)", str(run_dir)],
+        cwd=REPO, stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
     try:
-        (run_dir / ".lock").write_text(json.dumps({"pid": sleeper.pid, "host": platform.node()}))
-        with pytest.raises(SystemExit):
+        assert holder.stdout.readline().strip() == "held"
+        before = (run_dir / "meta.json").read_text()
+        with pytest.raises(SystemExit) as exc:
             main(["train", "--resume", str(run_dir), "--no-progress"])
-        assert "still training" in capsys.readouterr().err
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert "still training" in err and f"pid {holder.pid}" in err
+        assert (run_dir / "meta.json").read_text() == before  # the refused resume wrote nothing
+        with pytest.raises(SystemExit):  # nor may a new run be started in it
+            main(_train_args("ppo", run_dir))
+        assert "another process" in capsys.readouterr().err
     finally:
-        sleeper.kill()
-        sleeper.wait()
+        holder.kill()
+        holder.wait()
+    # The holder died without releasing anything: the kernel dropped its lock, so the run resumes.
+    assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0

@@ -34,4 +34,4 @@ default:
   bc_lr: 1.0e-3
 
 # The defaults above were chosen for Case B (the path misses the GWS and crosses the current CWS).
-SpaceCapture-CaseB-v0: {}
+SpaceCapture-CaseB-v1: {}
