@@ -28,17 +28,19 @@ from typing import Any
 
 import numpy as np
 
+from spacecapture_env.estimation import ESTIMATE_NAMES, TargetKalmanFilter
 from spacecapture_env.kinematics import wrap_angle
 from spacecapture_env.robot import BASE_RATE_TIME_CONSTANT_S
+from spacecapture_env.sensors import OBSERVATION_SIZE
 
 from . import planning
-from .estimator import TargetKalmanFilter
 from .planning import Plan
 from .robot_model import Reading, RobotKnowledge, decode
 
 WARMUP_STEPS = 10  # camera frames fused before the first plan (0.5 s at 20 Hz)
 VELOCITY_SIGMA_TO_PLAN = 0.005  # m/s: plan only once the filter knows the target's velocity this well
 HOLD_BAND_DEG = (3.0, 1.0)  # §3.6 bounds on base attitude (deg) and rate (deg/s) error before the arm yields
+ESTIMATE_OBSERVATION_SIZE = OBSERVATION_SIZE + len(ESTIMATE_NAMES)  # scripted policies use only the sensors
 JOINT_RATE_MARGIN = 0.9  # plan joint rates within 90 % of the motors' speed limits
 JOINT_TIME_CONSTANT_S = 0.5  # joint rate loops: k_d = (joint inertia)/0.5 s
 BASE_TIME_CONSTANT_S = 2.0  # base rate loop: k_d0 = (locked base inertia)/2 s
@@ -84,7 +86,11 @@ class Policy:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
+        if isinstance(observation, dict):  # obs_mode="goal": the sensors lead its "observation" entry
+            observation = np.asarray(observation.get("observation"), dtype=np.float64)[..., :OBSERVATION_SIZE]
         obs = np.asarray(observation, dtype=np.float64)
+        if obs.ndim >= 1 and obs.shape[-1] == ESTIMATE_OBSERVATION_SIZE:
+            obs = obs[..., :OBSERVATION_SIZE]  # obs_mode="estimate": the sensors, then the env's own estimate
         if obs.ndim == 1:
             if obs.shape != (12,):
                 raise ValueError(f"observation must have shape (12,) or (n, 12), got {obs.shape}")

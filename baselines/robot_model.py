@@ -2,18 +2,17 @@
 
 Policies are built from a :class:`RobotKnowledge` — the published parameters of
 the robot (mass properties, actuator limits, sensor noise figures) and the
-control period — never from the environment's internal state.  The decoding
-of an observation back into physical quantities lives here too.
+control period — never from the environment's internal state.  Decoding an
+observation (:func:`decode`, :class:`Reading`) lives in
+``spacecapture_env.estimation``, shared with the learner's observation.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-
-import numpy as np
 
 from spacecapture_env.dynamics import FreeFloatingModel
+from spacecapture_env.estimation import Reading, decode
 from spacecapture_env.kinematics import VirtualManipulator
 from spacecapture_env.params import ActuatorLimits, RobotParams, SensorNoise
 
@@ -49,27 +48,4 @@ class RobotKnowledge:
         return FreeFloatingModel.from_params(self.params)
 
 
-@dataclasses.dataclass(frozen=True)
-class Reading:
-    """One decoded observation (SI units, inertial frame at the system CoM)."""
-
-    base_attitude: float
-    base_rate: float
-    joint_angles: np.ndarray  # [θ1, θ2]
-    joint_rates: np.ndarray
-    wheel_momentum: float
-    end_effector: np.ndarray  # from the robot's own kinematics (eq 14)
-    target_position: np.ndarray  # camera reading mapped to the inertial frame
-
-
-def decode(obs: np.ndarray, vm: VirtualManipulator, wheel_momentum_max: float) -> Reading:
-    """Measured state from a 12-entry observation (see the env's Observation Space table)."""
-    o = np.asarray(obs, dtype=float)
-    th0 = math.atan2(o[1], o[0])
-    th1 = math.atan2(o[4], o[3])
-    th2 = math.atan2(o[6], o[5])
-    ee = vm.end_effector(th0, (th1, th2))
-    hand = th0 + th1 + th2
-    c, s = math.cos(hand), math.sin(hand)
-    target = ee + np.array([c * o[10] - s * o[11], s * o[10] + c * o[11]])
-    return Reading(th0, float(o[2]), np.array([th1, th2]), o[7:9].copy(), float(o[9]) * wheel_momentum_max, ee, target)
+__all__ = ["Reading", "RobotKnowledge", "decode"]

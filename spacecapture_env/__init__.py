@@ -13,6 +13,14 @@ SpaceCapture-CaseC-v1      random, misses the current CWS, crosses the RWS      
 SpaceCapture-Random-v1     mix of A, B, C, curved paths and some Case D         150 s
 SpaceCapture-v1            fully configured by keyword arguments                120 s
 =========================  ===================================================  ==========
+
+The learner's ids, ``SpaceCapture-{Paper,CaseA,CaseB,CaseC,Random}-Learn-v1``
+(:data:`LEARNER_ENV_IDS`), pose the same scenarios, physics and capture test
+(10 mm, 0.02 m/s) through the interface a learner needs (:data:`LEARNER_KWARGS`):
+rate commands at 5 Hz, the capture and collision tests at every physics
+sub-step, and the target estimate of the expert's own filter in the
+observation (``obs_mode="estimate"``; pass ``obs_mode="goal"`` for a
+goal-conditioned ``Dict``).  See the env docstring's Learner interface.
 """
 
 from __future__ import annotations
@@ -33,15 +41,31 @@ ENV_IDS = {
 }
 
 
+# The learner's interface: what changes is how a policy acts and sees, never the task.
+LEARNER_DECISION_RATE_HZ = 5.0
+LEARNER_KWARGS = {
+    "control_mode": "rate",
+    "decision_rate_hz": LEARNER_DECISION_RATE_HZ,
+    "capture_check": "substep",
+    "obs_mode": "estimate",
+}
+LEARNER_ENV_IDS = {
+    env_id.replace("-v1", "-Learn-v1"): {**kwargs, **LEARNER_KWARGS}
+    for env_id, kwargs in ENV_IDS.items()
+    if "scenario" in kwargs
+}
+
+
 def _register_all() -> None:
-    for env_id, kwargs in ENV_IDS.items():
+    for env_id, kwargs in {**ENV_IDS, **LEARNER_ENV_IDS}.items():
         if env_id in registry:
             continue
+        rate = kwargs.get("decision_rate_hz", DECISION_RATE_HZ)
         register(
             id=env_id,
             entry_point=ENTRY_POINT,
             kwargs=dict(kwargs),
-            max_episode_steps=round(kwargs["time_limit_s"] * DECISION_RATE_HZ),
+            max_episode_steps=round(kwargs["time_limit_s"] * rate),
         )
 
 

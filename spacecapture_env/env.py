@@ -12,7 +12,9 @@ import numpy as np
 from gymnasium import spaces
 
 from .config import InputTypeError, check_choice, check_range, from_mapping, reject_unknown_keys, short_repr
+from .estimation import TargetEstimator
 from .kinematics import VirtualManipulator
+from .observation import OBS_MODES, EstimateObservation, GoalObservation, SensorObservation
 from .params import ActuatorLimits, RobotParams, SensorNoise
 from .robot import CONTROL_MODES, SpaceRobot, validate_action
 from .scenario import (
@@ -25,13 +27,18 @@ from .scenario import (
     sample_case,
     sample_random,
 )
-from .sensors import OBSERVATION_SIZE, Sensors
+from .sensors import Sensors
 from .soundness import PhysicsGuard, check_integrable
 from .target import TargetMotion
 from .task import REWARD_MODES, CaptureTask, RewardWeights
 from .world import RobotWorld
 
 SCENARIO_MODES = ("paper", "A", "B", "C", "D", "random")
+CAPTURE_CHECKS = ("decision", "substep")
+# Capture within one decision needs the gap closed at a relative speed below this (m/s): far beyond
+# the arm's reach at its speed limits (≈ 0.5 m/s) plus the fastest target (0.08 m/s).  Farther away,
+# a decision cannot end in a capture, so its sub-steps run without the per-sub-step test.
+SUBSTEP_GATE_SPEED_M_S = 1.5
 
 
 def check_seed(seed: object) -> int | None:
@@ -163,7 +170,8 @@ class SpaceCaptureEnv(gym.Env):
     physics_substep_s=0.0025, time_limit_s=120.0, capture_tolerance_m=0.01,
     capture_speed_max_m_s=0.02, target_radius_m=0.05, reward_mode="dense",
     reward_weights=None, robot=None, limits=None, sensor_noise=None,
-    render_mode=None, render_size=(600, 600))``.  ``robot``, ``limits``,
+    render_mode=None, render_size=(600, 600), obs_mode="sensors",
+    capture_check="decision")``.  ``robot``, ``limits``,
     ``sensor_noise`` and ``reward_weights`` are dicts of ``RobotParams``,
     ``ActuatorLimits``, ``SensorNoise`` and ``RewardWeights`` fields; unknown
     keys and out-of-range values raise ``ValueError``.  Beyond each field's
@@ -178,6 +186,27 @@ class SpaceCaptureEnv(gym.Env):
     ``gym.make`` pass ``max_episode_steps = time_limit_s × decision_rate_hz``
     as well.
 
+    ## Learner interface
+
+    ``obs_mode`` (``spacecapture_env.observation``): ``"sensors"`` (default,
+    the 12 entries above), ``"estimate"`` (``Box(19,)``: the sensors, then the
+    expert's Kalman-filter estimate of the target relative to the measured end
+    effector — position m, velocity m/s, log10 speed σ, distance m — and the
+    elapsed-time fraction; computed from the same noisy observations, no
+    privileged state), or ``"goal"`` (``Dict`` with ``observation``,
+    ``achieved_goal`` = measured EE position and velocity, ``desired_goal`` =
+    filtered target position and velocity; reward and ``compute_reward`` are 0
+    where the estimated gap meets the capture test, else −1, for HER).
+    ``capture_check``: ``"decision"`` (default) tests capture and collision at
+    decision instants; ``"substep"`` after every physics sub-step whenever a
+    decision starts within tolerance + 1.5 m/s × period of the target, ending
+    the step at the first event — so a coarse decision rate cannot step over a
+    capture.  ``set_capture_test(tolerance_m, speed_max_m_s)`` changes the test
+    between episodes (``spacecapture_env.curriculum.ToleranceCurriculum``).
+    The ``-Learn-v1`` ids are the scenarios above with ``control_mode="rate"``,
+    ``decision_rate_hz=5``, ``capture_check="substep"``,
+    ``obs_mode="estimate"`` — the same task, the same 10 mm / 0.02 m/s test.
+
     ## Version History
 
     * v1: motors with speed governors braking at full torque (v0's joints
@@ -185,7 +214,8 @@ class SpaceCaptureEnv(gym.Env):
       reaction); soft approach to the joint stops (v0's stop impacts injected
       ≈ 1–4e-6 N·m·s of angular momentum each); parameter combinations the
       solver cannot integrate refused; ``info["relative_speed"]`` a float from
-      reset (v0: ``None`` at reset).
+      reset (v0: ``None`` at reset); the learner's ``obs_mode``,
+      ``capture_check`` and ``-Learn-v1`` ids (new).
     * v0: initial release.
     """
 
@@ -208,6 +238,8 @@ class SpaceCaptureEnv(gym.Env):
         sensor_noise: Mapping[str, float] | SensorNoise | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (600, 600),
+        obs_mode: str = "sensors",
+        capture_check: str = "decision",
     ) -> None:
         from .rendering import check_render_size  # rendering.py imports pygame only inside Renderer
 
@@ -221,6 +253,8 @@ class SpaceCaptureEnv(gym.Env):
         target_radius_m = check_range(own, "target_radius_m", target_radius_m, 0.005, 0.5, "m")
         control_mode = check_choice(own, "control_mode", control_mode, CONTROL_MODES)
         reward_mode = check_choice(own, "reward_mode", reward_mode, REWARD_MODES)
+        self.obs_mode = check_choice(own, "obs_mode", obs_mode, OBS_MODES)
+        self.capture_check = check_choice(own, "capture_check", capture_check, CAPTURE_CHECKS)
         if render_mode is not None:
             check_choice(own, "render_mode", render_mode, tuple(self.metadata["render_modes"]))
         if isinstance(scenario, str):
@@ -279,9 +313,11 @@ class SpaceCaptureEnv(gym.Env):
         )
         self._term_names = tuple(f.name for f in dataclasses.fields(RewardWeights))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        high = np.full(OBSERVATION_SIZE, np.inf, dtype=np.float32)
-        high[[0, 1, 3, 4, 5, 6]] = 1.0
-        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self._observation = self._make_observation(capture_tolerance_m, capture_speed_max_m_s)
+        self.observation_space = self._observation.space
+        if self.obs_mode == "goal":
+            # Only a goal env has compute_reward: checkers (SB3's check_env) take its presence to mean one.
+            self.compute_reward = self._goal_reward
 
         self._renderer = None
         self.scenario: Scenario | None = None
@@ -333,8 +369,9 @@ class SpaceCaptureEnv(gym.Env):
         tp, tv = self.target.position, self.target.velocity
         self._distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
         rel_speed = math.hypot(tv[0] - sensed[9], tv[1] - sensed[10])
-        obs = self.sensors.observe(sensed, tp, self.np_random)
-        info = self._info(sensed, None, dict.fromkeys(self._term_names, 0.0), rel_speed)
+        self._observation.reset()
+        obs = self._observation.build(self.sensors.observe(sensed, tp, self.np_random), 0.0)
+        info = self._info(sensed, None, dict.fromkeys(self._term_names, 0.0), rel_speed, tp)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -349,14 +386,25 @@ class SpaceCaptureEnv(gym.Env):
         x0, y0 = self.target.position
         self.target.step(self.decision_period, self.np_random)
         x1, y1 = self.target.position
-        self.world.set_target((x0, y0), ((x1 - x0) * self.decision_rate, (y1 - y0) * self.decision_rate))
-        self.world.step(self.decision_period)
+        velocity = ((x1 - x0) * self.decision_rate, (y1 - y0) * self.decision_rate)
+        self.world.set_target((x0, y0), velocity)
+        self._substep_target_velocity = velocity
+        t_start = self._steps * self.decision_period
+        gate = self.task.capture_tolerance + SUBSTEP_GATE_SPEED_M_S * self.decision_period
+        if self.capture_check == "substep" and self._distance <= gate:
+            elapsed = self.world.step(self.decision_period, self._substep_event)
+        else:
+            elapsed = self.world.step(self.decision_period)
         self._steps += 1
-        self._t = self._steps * self.decision_period  # a product, not a running sum: no drift
+        # A product, not a running sum: no drift; an event inside the step ends the episode there.
+        self._t = self._steps * self.decision_period if elapsed >= self.decision_period else t_start + elapsed
 
         sensed = self.world.sense()
         self._guard.check(sensed, self._t)
-        tp, tv = self.target.position, self.target.velocity
+        if elapsed >= self.decision_period:
+            tp, tv = self.target.position, self.target.velocity
+        else:  # an event inside the step: the target's place on its chord at that instant
+            tp, tv = self.world.target_position(), velocity
         distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
         rel_speed = math.hypot(tv[0] - sensed[9], tv[1] - sensed[10])
         outcome = self.task.evaluate(
@@ -372,11 +420,34 @@ class SpaceCaptureEnv(gym.Env):
         self._distance = distance
         truncated = (not outcome.terminated) and self._t >= self.time_limit_s - 1e-9
         self._status = outcome.reason or ("time limit" if truncated else "running")
-        obs = self.sensors.observe(sensed, tp, self.np_random)
-        info = self._info(sensed, outcome.reason, outcome.terms, rel_speed)
+        obs = self._observation.build(self.sensors.observe(sensed, tp, self.np_random), self._t / self.time_limit_s)
+        info = self._info(sensed, outcome.reason, outcome.terms, rel_speed, tp)
+        reward = outcome.reward
+        if self.obs_mode == "goal":
+            reward = self._goal_reward(obs["achieved_goal"], obs["desired_goal"], info)
         if self.render_mode == "human":
             self.render()
-        return obs, outcome.reward, outcome.terminated, truncated, info
+        return obs, reward, outcome.terminated, truncated, info
+
+    def _goal_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray | float:
+        """Goal reward, exposed as ``compute_reward`` in ``obs_mode="goal"`` only (where HER looks for it)."""
+        assert isinstance(self._observation, GoalObservation)
+        return self._observation.compute_reward(achieved_goal, desired_goal, info)
+
+    def set_capture_test(self, tolerance_m: float, speed_max_m_s: float) -> None:
+        """Loosen or tighten the capture test (m, m/s) between episodes, e.g. for a curriculum."""
+        own = "SpaceCaptureEnv.set_capture_test"
+        tolerance_m = check_range(own, "tolerance_m", tolerance_m, 1e-4, 0.5, "m")
+        speed_max_m_s = check_range(own, "speed_max_m_s", speed_max_m_s, 1e-4, 1.0, "m/s")
+        self.task.capture_tolerance, self.task.capture_speed_max = tolerance_m, speed_max_m_s
+        if isinstance(self._observation, GoalObservation):
+            self._observation.capture_tolerance_m = tolerance_m
+            self._observation.capture_speed_max_m_s = speed_max_m_s
+
+    @property
+    def capture_test(self) -> tuple[float, float]:
+        """(tolerance m, relative speed bound m/s) of the capture test in force."""
+        return (self.task.capture_tolerance, self.task.capture_speed_max)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -412,6 +483,32 @@ class SpaceCaptureEnv(gym.Env):
         self.model = self.world.model
         self.robot = SpaceRobot(self.world, self.limits, self.model, self.control_mode)
 
+    def _make_observation(
+        self, capture_tolerance_m: float, capture_speed_max_m_s: float
+    ) -> SensorObservation | EstimateObservation | GoalObservation:
+        if self.obs_mode == "sensors":
+            return SensorObservation()
+        estimator = TargetEstimator(
+            self.vm,
+            self.limits.wheel_momentum_max,
+            self.decision_period,
+            self.noise.camera_m,
+            math.radians(self.noise.angle_deg),
+        )
+        if self.obs_mode == "estimate":
+            return EstimateObservation(estimator)
+        return GoalObservation(estimator, capture_tolerance_m, capture_speed_max_m_s)
+
+    def _substep_event(self) -> bool:
+        # After each physics sub-step near the target: a collision, or the capture test on the true state.
+        if self.world.collided:
+            return True
+        sensed = self.world.sense()
+        tp = self.world.target_position()
+        v = self._substep_target_velocity
+        distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
+        return self.task.is_captured(distance, math.hypot(v[0] - sensed[9], v[1] - sensed[10]))
+
     def _turn_time(self, angle: float, configuration: tuple[float, float, float]) -> float:
         """Fastest rest-to-rest base turn by ``angle`` (rad) with the arm locked, at 2/3 of the wheel torque (s)."""
         locked_inertia = self.model.relative_mass_matrix(configuration)[0, 0]
@@ -424,6 +521,7 @@ class SpaceCaptureEnv(gym.Env):
         reason: str | None,
         terms: Mapping[str, float],
         relative_speed: float,
+        target_position: tuple[float, float],
     ) -> dict[str, Any]:
         info: dict[str, Any] = {
             "is_success": reason == "captured",
@@ -437,7 +535,7 @@ class SpaceCaptureEnv(gym.Env):
             "joint_rates": np.array(sensed[4:6]),
             "wheel_momentum": sensed[6],
             "ee_position": np.array(sensed[7:9]),
-            "target_position": self.target.position.copy(),
+            "target_position": np.array(target_position, dtype=float),
             "target_velocity": self.target.velocity.copy(),
             "angular_momentum": sensed[11],
             "linear_momentum": np.array(sensed[12:14]),

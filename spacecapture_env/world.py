@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pymunk
@@ -327,25 +327,45 @@ class RobotWorld:
         self.joint1_motor.apply((lo1 - th1) * k1, (hi1 - th1) * k1)
         self.joint2_motor.apply((lo2 - th2) * k2, (hi2 - th2) * k2)
 
-    def step(self, duration: float) -> None:
-        """Advance the physics by ``duration`` seconds in fixed sub-steps."""
+    def step(self, duration: float, stop_after_substep: Callable[[], bool] | None = None) -> float:
+        """Advance the physics by ``duration`` seconds in fixed sub-steps; returns the time advanced (s).
+
+        With ``stop_after_substep``, it is called after every sub-step and the step ends early at
+        the first ``True`` (the env's sub-step capture test); without it the sub-steps run in C.
+        """
         n = max(1, round(duration / self.substep))
         h = duration / n
         self._apply_commands(duration)
         if self._fast is None:
-            for _ in range(n):
+            for k in range(n):
                 self.space.step(h)
-            return
+                if stop_after_substep is not None and stop_after_substep():
+                    return (k + 1) * h
+            return duration
         # Same as Space.step minus its bookkeeping, which this world never needs: it adds and
         # removes nothing during a step, and its one collision callback only sets a flag.
         cp_step, cp_space = self._fast
         space = self.space
         space._locked = True
         try:
-            for _ in range(n):
+            if stop_after_substep is None:
+                for _ in range(n):
+                    cp_step(cp_space, h)
+                return duration
+            for k in range(n):
                 cp_step(cp_space, h)
+                if stop_after_substep():
+                    return (k + 1) * h
+            return duration
         finally:
             space._locked = False
+
+    def target_position(self) -> tuple[float, float]:
+        """Where the kinematic target body is now (m, inertial frame)."""
+        if _cp is not None:
+            p = _cp.cpBodyGetPosition(self._target_ptr)
+            return (p.x, p.y)
+        return tuple(self.target.position)  # type: ignore[return-value]
 
     # --- readings -------------------------------------------------------------------
     def sense(self) -> tuple[float, ...]:
@@ -404,10 +424,6 @@ class RobotWorld:
     def end_effector(self) -> tuple[float, float]:
         """End-effector position (m), inertial frame."""
         return self.sense()[7:9]  # type: ignore[return-value]
-
-    def end_effector_velocity(self) -> tuple[float, float]:
-        """End-effector velocity (m/s), inertial frame."""
-        return self.sense()[9:11]  # type: ignore[return-value]
 
     def center_of_mass(self) -> np.ndarray:
         """System CoM (m) from the pymunk bodies."""

@@ -17,9 +17,9 @@ import pytest
 
 import spacecapture_env  # noqa: F401  (registers the ids)
 from baselines import POLICIES, RobotKnowledge, make_policy, planning
-from baselines.estimator import TargetKalmanFilter
 from baselines.policies import WARMUP_STEPS, CPCPolicy
 from spacecapture_env.dynamics import FreeFloatingModel
+from spacecapture_env.estimation import TargetKalmanFilter
 from spacecapture_env.kinematics import VirtualManipulator
 from spacecapture_env.params import ActuatorLimits, RobotParams
 from spacecapture_env.target import TargetMotion

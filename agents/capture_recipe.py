@@ -1,0 +1,258 @@
+"""PPO from scratch on the learner's interface, with a tolerance curriculum and checkpoint selection.
+
+    python -m agents.capture_recipe --env SpaceCapture-Paper-Learn-v1 --seed 0 \\
+        --timesteps 1000000 --run-dir runs/recipe-ppo-Paper-s0 [--resume]
+
+The recipe (measured in ``../shared`` notes of 2026-12-14 and re-run here):
+
+* the learner's env (rate commands at 5 Hz, sub-step capture test, the
+  expert's filter estimate in the observation — ``spacecapture_env.LEARNER_KWARGS``);
+* :class:`spacecapture_env.curriculum.ToleranceCurriculum` on the training
+  envs, one schedule shared by all (0.10 m → 0.05 → 0.02 → the strict 0.01 m,
+  0.02 m/s);
+* PPO (:data:`PPO_KWARGS`), VecNormalize on observations and rewards;
+* every ``--select-every`` steps a deterministic evaluation under the strict
+  test on training-side seeds (:data:`SELECTION_SEED_BASE`, below the
+  evaluation seeds), on an env without the curriculum, with the training
+  normalization frozen; the best checkpoint by (strict captures, then the
+  closest mean approach; later wins ties) is kept as ``best.zip``.  PPO on this
+  task is unstable (strict success comes and goes within 50 k steps), so the
+  final model is not the one to score.
+
+Run folder: ``latest.zip`` / ``best.zip`` with their ``_vecnormalize.json``
+and ``.json`` sidecars (what ``spacecapture evaluate --policy`` reads),
+``selection.csv`` (every selection evaluation), ``curriculum.json``.  Every
+file is written atomically; ``--resume`` continues from ``latest``.  Score the
+result with the shared evaluator on the evaluation seeds::
+
+    spacecapture evaluate --policy runs/recipe-ppo-Paper-s0/best.zip --env SpaceCapture-Paper-Learn-v1 --episodes 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import spacecapture_env
+from spacecapture_env.curriculum import CurriculumSchedule, ToleranceCurriculum
+from spacecapture_env.io import atomic_write_bytes, atomic_write_text
+
+PPO_KWARGS: dict[str, Any] = {
+    "n_steps": 256,  # × 8 envs = 2048 samples per update ≈ 3.4 Paper episodes at 5 Hz
+    "batch_size": 256,
+    "n_epochs": 10,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,  # a 20 s horizon at 5 Hz
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+    "target_kl": 0.02,
+}
+NET_ARCH = [256, 256]
+LOG_STD_INIT = -1.0  # σ ≈ 0.37 of the rate range
+N_ENVS = 8
+CLIP_OBS = 10.0
+SELECTION_SEED_BASE = 500_000  # selection episodes: training side (< the evaluator's 1 000 000)
+SELECTION_SEED_STRIDE = 10_000  # per training seed, so no two seeds select on the same episodes
+TRAIN_SEED_STRIDE = 1_000  # vec env seeds: seed × stride + env index, far below the selection seeds
+SELECTION_CSV_FIELDS = ("timesteps", "strict_successes", "episodes", "mean_closest_m", "stage", "wall_s", "best")
+
+
+def training_envs(env_id: str, seed: int, n_envs: int, schedule: CurriculumSchedule) -> Any:
+    """DummyVecEnv of curriculum-wrapped learner envs under VecNormalize (observations and rewards)."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    def make(i: int) -> Any:
+        def thunk() -> gym.Env:
+            return Monitor(ToleranceCurriculum(gym.make(env_id), schedule), info_keywords=("is_success",))
+
+        return thunk
+
+    venv = DummyVecEnv([make(i) for i in range(n_envs)])
+    venv.seed(seed * TRAIN_SEED_STRIDE)
+    return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=PPO_KWARGS["gamma"], clip_obs=CLIP_OBS)
+
+
+def strict_selection(model: Any, vecnorm: Any, env_id: str, seeds: list[int]) -> tuple[int, float]:
+    """(strict captures, mean closest approach in m) of the deterministic policy on ``seeds``."""
+    env = gym.make(env_id)  # no curriculum: the benchmark's test
+    mean, var = vecnorm.obs_rms.mean.copy(), vecnorm.obs_rms.var.copy()
+    scale = 1.0 / np.sqrt(var + vecnorm.epsilon)
+    successes, closest = 0, []
+    for s in seeds:
+        obs, info = env.reset(seed=s)
+        best = info["capture_error"]
+        while True:
+            normalized = np.clip((obs - mean) * scale, -vecnorm.clip_obs, vecnorm.clip_obs)
+            action, _ = model.predict(normalized.astype(np.float32), deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            best = min(best, info["capture_error"])
+            if terminated or truncated:
+                break
+        successes += int(info["is_success"])
+        closest.append(best)
+    env.close()
+    return successes, float(np.mean(closest))
+
+
+def _save(run_dir: Path, name: str, model: Any, vecnorm: Any, sidecar: dict[str, Any]) -> None:
+    import io
+
+    from agents.normalization import normalization_text
+
+    buffer = io.BytesIO()
+    model.save(buffer)
+    # Statistics and sidecar first: a zip on disk always has its companions.
+    atomic_write_text(run_dir / f"{name}_vecnormalize.json", normalization_text(vecnorm))
+    atomic_write_text(run_dir / f"{name}.json", json.dumps(sidecar, indent=2))
+    atomic_write_bytes(run_dir / f"{name}.zip", buffer.getvalue())
+
+
+def _selection_callback(run: dict[str, Any]) -> Any:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Selection(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_at = run["next_select_at"]
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps < self.next_at:
+                return True
+            self.next_at = self.num_timesteps + run["select_every"]
+            _select(run, self.model, self.num_timesteps)
+            return True
+
+    return Selection()
+
+
+def _select(run: dict[str, Any], model: Any, timesteps: int) -> None:
+    seeds = [run["selection_seed0"] + k for k in range(run["select_episodes"])]
+    wins, closest = strict_selection(model, run["vecnorm"], run["env_id"], seeds)
+    key = (wins, -closest)
+    is_best = run["best_key"] is None or tuple(key) >= tuple(run["best_key"])
+    sidecar = {**run["sidecar"], "timesteps": timesteps}
+    schedule: CurriculumSchedule = run["schedule"]
+    if is_best:
+        run["best_key"] = list(key)
+        _save(run["dir"], "best", model, run["vecnorm"], {**sidecar, "selection": {"strict": wins, "closest": closest}})
+    row = {
+        "timesteps": timesteps,
+        "strict_successes": wins,
+        "episodes": len(seeds),
+        "mean_closest_m": round(closest, 5),
+        "stage": schedule.stage,
+        "wall_s": round(time.perf_counter() - run["start"] + run["wall_before"], 1),
+        "best": int(is_best),
+    }
+    run["rows"].append(row)
+    run["last_selected"] = timesteps
+    state = {
+        "curriculum": schedule.state(),
+        "best_key": run["best_key"],
+        "timesteps": timesteps,
+        "next_select_at": timesteps + run["select_every"],
+        "wall_s": row["wall_s"],
+    }
+    lines = [",".join(SELECTION_CSV_FIELDS)] + [",".join(str(r[f]) for f in SELECTION_CSV_FIELDS) for r in run["rows"]]
+    # The selection row, the curriculum and the latest checkpoint are written together, rows first.
+    atomic_write_text(run["dir"] / "selection.csv", "\n".join(lines) + "\n")
+    atomic_write_text(run["dir"] / "state.json", json.dumps(state, indent=2))
+    _save(run["dir"], "latest", model, run["vecnorm"], sidecar)
+    print(f"[{timesteps:>8}] stage {schedule.stage} strict {wins}/{len(seeds)} closest {closest:.4f} m"
+          f"{'  best' if is_best else ''}", flush=True)  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    learner_ids = sorted(spacecapture_env.LEARNER_ENV_IDS)
+    parser.add_argument("--env", default="SpaceCapture-Paper-Learn-v1", choices=learner_ids)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--timesteps", type=int, default=1_000_000)
+    parser.add_argument("--run-dir", type=Path, required=True)
+    parser.add_argument("--select-every", type=int, default=25_000)
+    parser.add_argument("--select-episodes", type=int, default=5)
+    parser.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    args = parser.parse_args(argv)
+    if not 0 <= args.seed < SELECTION_SEED_BASE // SELECTION_SEED_STRIDE:
+        parser.error(f"--seed must lie in [0, {SELECTION_SEED_BASE // SELECTION_SEED_STRIDE - 1}]")
+    if args.timesteps < 1 or args.select_every < 1 or not 1 <= args.select_episodes <= SELECTION_SEED_STRIDE:
+        parser.error("--timesteps and --select-every must be ≥ 1, --select-episodes in [1, 10000]")
+
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.normalization import apply_normalization, read_normalization
+    from agents.safe_load import load_sb3_model
+
+    torch.set_num_threads(1)
+    run_dir: Path = args.run_dir
+    state_path = run_dir / "state.json"
+    if args.resume and not state_path.is_file():
+        parser.error(f"--resume: {str(run_dir)!r} has no state.json yet; start it without --resume")
+    if not args.resume and state_path.is_file():
+        parser.error(f"{str(run_dir)!r} holds a run already; pass --resume to continue it")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    schedule = CurriculumSchedule()
+    vecnorm = training_envs(args.env, args.seed, N_ENVS, schedule)
+    command = ["python", "-m", "agents.capture_recipe", *(argv if argv is not None else sys.argv[1:])]
+    run: dict[str, Any] = {
+        "dir": run_dir,
+        "env_id": args.env,
+        "vecnorm": vecnorm,
+        "schedule": schedule,
+        "select_every": args.select_every,
+        "select_episodes": args.select_episodes,
+        "selection_seed0": SELECTION_SEED_BASE + SELECTION_SEED_STRIDE * args.seed,
+        "best_key": None,
+        "next_select_at": args.select_every,
+        "rows": [],
+        "wall_before": 0.0,
+        "last_selected": None,
+        "sidecar": {"algo": "ppo", "frame_stack": 1, "env_id": args.env, "vecnormalize": True, "seed": args.seed,
+                    "recipe": "agents.capture_recipe", "command": command},
+    }  # fmt: skip
+    policy_kwargs = {"net_arch": {"pi": NET_ARCH, "vf": NET_ARCH}, "activation_fn": torch.nn.Tanh,
+                     "log_std_init": LOG_STD_INIT}  # fmt: skip
+    if args.resume:
+        state = json.loads(state_path.read_text(encoding="utf-8"))
+        schedule.load_state(state["curriculum"])
+        apply_normalization(vecnorm, read_normalization(run_dir / "latest_vecnormalize.json"))
+        model = load_sb3_model(
+            run_dir / "latest.zip", "ppo", vecnorm.observation_space, vecnorm.action_space, env=vecnorm,
+            training={"learning_rate": PPO_KWARGS["learning_rate"], "clip_range": PPO_KWARGS["clip_range"]},
+        )  # fmt: skip
+        run.update(best_key=state["best_key"], next_select_at=state["next_select_at"], wall_before=state["wall_s"])
+        lines = (run_dir / "selection.csv").read_text(encoding="utf-8").splitlines()[1:]
+        run["rows"] = [dict(zip(SELECTION_CSV_FIELDS, line.split(","), strict=True)) for line in lines]
+        done = int(state["timesteps"])
+        run["last_selected"] = done
+    else:
+        model = PPO("MlpPolicy", vecnorm, seed=args.seed, policy_kwargs=policy_kwargs, device="cpu", **PPO_KWARGS)
+        done = 0
+    run["start"] = time.perf_counter()
+    remaining = args.timesteps - done
+    if remaining > 0:
+        try:
+            model.learn(remaining, callback=_selection_callback(run), reset_num_timesteps=not args.resume)
+        except KeyboardInterrupt:
+            print("interrupted: the latest selection checkpoint is on disk; --resume continues", file=sys.stderr)
+            return 130
+    if run["last_selected"] != model.num_timesteps:  # the end of the run is a selection point too
+        _select(run, model, model.num_timesteps)
+    print(f"done: {run_dir / 'best.zip'} (spacecapture evaluate --policy {run_dir / 'best.zip'} --env {args.env})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

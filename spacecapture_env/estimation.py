@@ -1,0 +1,187 @@
+"""What the robot can know of the target from its own sensors: observation decoding and the target filter.
+
+Shared by the scripted expert (``baselines``) and the learner's observation
+(``SpaceCaptureEnv(obs_mode="estimate" | "goal")``), so both see the target
+through the same filter and no policy reads privileged state.
+
+Decoding: the 12-entry observation back into physical quantities with the
+robot's own (noisy) kinematics — the end effector from eq 14, the camera
+reading rotated into the inertial frame by the measured angles.
+
+Target filter (paper step 5):
+Model: a Kalman filter on the target's inertial position and velocity with a
+*constant-velocity* model driven by white acceleration noise (the "nearly
+constant velocity" model of tracking texts).  Why this model: the paper's
+target moves on a line, for which it is exact; a slowly turning or jittering
+target (arcs of ≤ 0.5 °/s at ≤ 0.08 m/s need ≤ 7e-4 m/s² of centripetal
+acceleration) is absorbed by the process noise, and the planner re-plans from
+the filter's latest state every step, so the predicted line follows the bend.
+A coordinated-turn model would fit arcs better but is badly conditioned on
+straight paths, the common case.
+
+Measurements: the camera reading mapped to the inertial frame with the robot's
+own (noisy) joint angles, so its noise is the camera's 5 mm plus the angle
+noise times the lever arm from the system CoM; the filter uses that variance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .kinematics import VirtualManipulator
+
+DEFAULT_ACCEL_NOISE = 2e-4  # m/s² (white acceleration spectral level, per axis)
+VELOCITY_SIGMA_FLOOR = 1e-6  # m/s: keeps log10 finite for a noise-free camera
+
+
+class TargetKalmanFilter:
+    """Constant-velocity Kalman filter, state [x, y, vx, vy] (m, m/s)."""
+
+    def __init__(self, dt: float, camera_sigma: float, angle_sigma: float, accel_noise: float = DEFAULT_ACCEL_NOISE):
+        self.dt = dt
+        self.camera_var = camera_sigma**2
+        self.angle_var = angle_sigma**2
+        self.accel_noise = accel_noise
+        self.x: np.ndarray | None = None
+        self.P = np.eye(4)
+        self.updates = 0
+        f = np.eye(4)
+        f[0, 2] = f[1, 3] = dt
+        self.F = f
+        q = accel_noise**2
+        g = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
+        self.Q = np.zeros((4, 4))
+        self.Q[np.ix_([0, 2], [0, 2])] = g
+        self.Q[np.ix_([1, 3], [1, 3])] = g
+
+    def reset(self) -> None:
+        self.x = None
+        self.updates = 0
+
+    def update(self, measured_position: np.ndarray) -> None:
+        """Predict one period ahead and fuse a new position measurement (m)."""
+        z = np.asarray(measured_position, dtype=float)
+        # Three angle errors, each times a lever arm ≲ |z| from the CoM.
+        r_var = self.camera_var + 3.0 * self.angle_var * float(z @ z)
+        if self.x is None:
+            self.x = np.array([z[0], z[1], 0.0, 0.0])
+            self.P = np.diag([r_var, r_var, 0.1**2, 0.1**2])  # speeds up to ~0.1 m/s a priori
+            self.updates = 1
+            return
+        x = self.F @ self.x
+        p = self.F @ self.P @ self.F.T + self.Q
+        s = p[:2, :2] + np.eye(2) * r_var
+        k = p[:, :2] @ np.linalg.inv(s)
+        self.x = x + k @ (z - x[:2])
+        self.P = p - k @ p[:2, :]
+        self.updates += 1
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.x[:2].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        return self.x[2:].copy()
+
+    @property
+    def velocity_sigma(self) -> float:
+        """1-σ uncertainty of the speed estimate (m/s)."""
+        return math.sqrt(max(self.P[2, 2], self.P[3, 3]))
+
+
+@dataclasses.dataclass(frozen=True)
+class Reading:
+    """One decoded observation (SI units, inertial frame at the system CoM)."""
+
+    base_attitude: float
+    base_rate: float
+    joint_angles: np.ndarray  # [θ1, θ2]
+    joint_rates: np.ndarray
+    wheel_momentum: float
+    end_effector: np.ndarray  # from the robot's own kinematics (eq 14)
+    target_position: np.ndarray  # camera reading mapped to the inertial frame
+
+
+def decode(obs: np.ndarray, vm: VirtualManipulator, wheel_momentum_max: float) -> Reading:
+    """Measured state from a 12-entry observation (see the env's Observation Space table)."""
+    o = np.asarray(obs, dtype=float)
+    th0 = math.atan2(o[1], o[0])
+    th1 = math.atan2(o[4], o[3])
+    th2 = math.atan2(o[6], o[5])
+    ee = vm.end_effector(th0, (th1, th2))
+    hand = th0 + th1 + th2
+    c, s = math.cos(hand), math.sin(hand)
+    target = ee + np.array([c * o[10] - s * o[11], s * o[10] + c * o[11]])
+    return Reading(th0, float(o[2]), np.array([th1, th2]), o[7:9].copy(), float(o[9]) * wheel_momentum_max, ee, target)
+
+
+ESTIMATE_NAMES = (
+    "target_minus_ee_x",  # m, inertial frame, filtered target position minus measured end effector
+    "target_minus_ee_y",
+    "target_minus_ee_vx",  # m/s, filtered target velocity minus measured end-effector velocity
+    "target_minus_ee_vy",
+    "log10_target_velocity_sigma",  # log10 of the filter's 1-σ speed uncertainty (m/s)
+    "target_distance",  # m, norm of the first two
+    "time_fraction",  # elapsed time / time limit
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class TargetEstimate:
+    """The target and end effector as the robot's own sensors and filter see them (SI, inertial frame)."""
+
+    ee_position: np.ndarray
+    ee_velocity: np.ndarray
+    target_position: np.ndarray
+    target_velocity: np.ndarray
+    velocity_sigma: float
+
+
+class TargetEstimator:
+    """Decodes each observation and runs the expert's :class:`TargetKalmanFilter` on the camera stream.
+
+    The end-effector velocity is the virtual manipulator's Ĵ_b2·ω0 + Ĵ_m2·Θ̇ (eqs 16–17) with the
+    measured rates, so nothing here reads the simulator's state.
+    """
+
+    def __init__(
+        self, vm: VirtualManipulator, wheel_momentum_max: float, dt: float, camera_sigma: float, angle_sigma: float
+    ) -> None:
+        self.vm = vm
+        self.wheel_momentum_max = wheel_momentum_max
+        self.filter = TargetKalmanFilter(dt, camera_sigma, angle_sigma)
+
+    def reset(self) -> None:
+        self.filter.reset()
+
+    def update(self, obs: np.ndarray) -> TargetEstimate:
+        """Fuse one 12-entry observation; returns the current estimate."""
+        r = decode(obs, self.vm, self.wheel_momentum_max)
+        self.filter.update(r.target_position)
+        j_b, j_m = self.vm.jacobians(r.base_attitude, r.joint_angles)
+        ee_velocity = j_b * r.base_rate + j_m @ r.joint_rates
+        return TargetEstimate(
+            r.end_effector, ee_velocity, self.filter.position, self.filter.velocity, self.filter.velocity_sigma
+        )
+
+
+def estimate_features(estimate: TargetEstimate, time_fraction: float) -> np.ndarray:
+    """The :data:`ESTIMATE_NAMES` entries of an estimate (float32)."""
+    rel_p = estimate.target_position - estimate.ee_position
+    rel_v = estimate.target_velocity - estimate.ee_velocity
+    return np.array(
+        (
+            rel_p[0],
+            rel_p[1],
+            rel_v[0],
+            rel_v[1],
+            math.log10(max(estimate.velocity_sigma, VELOCITY_SIGMA_FLOOR)),
+            math.hypot(rel_p[0], rel_p[1]),
+            time_fraction,
+        ),
+        dtype=np.float32,
+    )

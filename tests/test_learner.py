@@ -1,0 +1,153 @@
+"""The learner's interface (issue 9): 5 Hz rate ids, sub-step capture test, estimate/goal observations, curriculum."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import spacecapture_env
+from baselines import make_policy
+from spacecapture_env.curriculum import CurriculumSchedule, ToleranceCurriculum
+from spacecapture_env.estimation import ESTIMATE_NAMES, TargetEstimator, estimate_features
+from spacecapture_env.sensors import OBSERVATION_SIZE
+
+PAPER_LEARN = "SpaceCapture-Paper-Learn-v1"
+ZERO_NOISE = {"angle_deg": 0.0, "rate_deg_s": 0.0, "camera_m": 0.0}
+TRAINING_SIDE_SEED = 123  # not an evaluation seed (those are ≥ 1 000 000)
+
+
+def run_cpc(env, seed):
+    obs, info = env.reset(seed=seed)
+    policy = make_policy("cpc", env)
+    while True:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            return info
+
+
+def test_learner_ids_keep_the_task_and_change_the_interface():
+    assert set(spacecapture_env.LEARNER_ENV_IDS) == {
+        f"SpaceCapture-{name}-Learn-v1" for name in ("Paper", "CaseA", "CaseB", "CaseC", "Random")
+    }
+    env = gym.make(PAPER_LEARN)
+    base = env.unwrapped
+    assert base.control_mode == "rate" and base.decision_rate == 5.0 and base.capture_check == "substep"
+    assert base.capture_test == (0.01, 0.02)  # the benchmark's strict test
+    assert base.time_limit_s == 120.0 and env.spec.max_episode_steps == 600
+    assert env.observation_space.shape == (OBSERVATION_SIZE + len(ESTIMATE_NAMES),)
+
+
+def test_cpc_captures_between_decisions_under_the_substep_test():
+    info = run_cpc(gym.make(PAPER_LEARN), TRAINING_SIDE_SEED)
+    assert info["termination_reason"] == "captured"
+    period = 0.2
+    assert abs(info["t"] / period - round(info["t"] / period)) > 1e-6  # ended inside a decision
+    assert info["capture_error"] <= 0.01 and info["relative_speed"] <= 0.02
+
+
+def test_substep_test_runs_only_near_the_target(monkeypatch):
+    env = gym.make(PAPER_LEARN).unwrapped
+    env.reset(seed=TRAINING_SIDE_SEED)
+    calls = []
+    monkeypatch.setattr(env, "_substep_event", lambda: calls.append(1) or False)
+    env.step(np.zeros(3))  # the target starts ~4 m away: far beyond the gate
+    assert calls == []
+    env._distance = 0.05  # within the gate: every one of the 80 sub-steps is tested
+    env.step(np.zeros(3))
+    assert len(calls) == round(0.2 / 0.0025)
+
+
+def test_decision_check_is_unchanged_for_the_benchmark_ids():
+    assert gym.make("SpaceCapture-Paper-v1").unwrapped.capture_check == "decision"
+
+
+def test_estimate_observation_comes_from_the_sensors_alone():
+    env = gym.make(PAPER_LEARN)
+    obs, _ = env.reset(seed=TRAINING_SIDE_SEED)
+    base = env.unwrapped
+    replay = TargetEstimator(base.vm, base.limits.wheel_momentum_max, base.decision_period, 0.005, math.radians(0.1))
+    rng = np.random.default_rng(0)
+    for k in range(30):
+        np.testing.assert_allclose(
+            obs[OBSERVATION_SIZE:], estimate_features(replay.update(obs[:OBSERVATION_SIZE]), k * 0.2 / 120.0),
+            rtol=1e-5, atol=1e-6,
+        )  # fmt: skip
+        obs, *_ = env.step(rng.uniform(-1, 1, 3))
+
+
+def test_estimate_matches_the_truth_without_noise():
+    env = gym.make(PAPER_LEARN, sensor_noise=ZERO_NOISE)
+    obs, info = env.reset(seed=TRAINING_SIDE_SEED)
+    for _ in range(20):
+        obs, _, _, _, info = env.step(np.zeros(3))
+    truth = info["target_position"] - info["ee_position"]
+    np.testing.assert_allclose(obs[OBSERVATION_SIZE : OBSERVATION_SIZE + 2], truth, atol=1e-4)
+    assert obs[OBSERVATION_SIZE + 5] == pytest.approx(float(np.hypot(*truth)), abs=1e-4)
+
+
+def test_goal_observation_and_compute_reward():
+    from stable_baselines3.common.env_checker import check_env
+
+    env = gym.make(PAPER_LEARN, obs_mode="goal")
+    assert isinstance(env.observation_space, gym.spaces.Dict)
+    check_env(env.unwrapped, warn=False)
+    obs, _ = env.reset(seed=TRAINING_SIDE_SEED)
+    obs, reward, _, _, info = env.step(np.zeros(3))
+    compute = env.unwrapped.compute_reward
+    assert reward == compute(obs["achieved_goal"], obs["desired_goal"], info) == -1.0
+    goal = obs["desired_goal"]
+    batch = np.stack([goal, goal + np.array([0.005, 0.0, 0.0, 0.0]), goal + np.array([0.05, 0.0, 0.0, 0.0])])
+    np.testing.assert_array_equal(compute(batch, np.stack([goal] * 3), [info] * 3), [0.0, 0.0, -1.0])
+    assert not hasattr(gym.make(PAPER_LEARN).unwrapped, "compute_reward")  # only goal envs have it
+
+
+def test_curriculum_advances_on_success_and_sets_the_test():
+    schedule = CurriculumSchedule(window=3, threshold=0.6)
+    assert schedule.test == (0.10, 1.0)
+    for outcome in (True, False, True):
+        schedule.record(outcome)
+    assert schedule.stage == 1 and schedule.test == (0.05, 0.10)
+    for _ in range(20):
+        schedule.record(False)
+    assert schedule.stage == 1  # failure never moves it on
+    env = ToleranceCurriculum(gym.make(PAPER_LEARN), schedule)
+    _, info = env.reset(seed=TRAINING_SIDE_SEED)
+    assert env.unwrapped.capture_test == (0.05, 0.10) and info["curriculum_stage"] == 1
+    restored = CurriculumSchedule(window=3)
+    restored.load_state(schedule.state())
+    assert restored.stage == 1
+
+
+def test_loose_stage_captures_what_the_strict_test_does_not():
+    """At stage 0 (0.10 m, no speed test) cpc 'captures' before it has matched the target's velocity."""
+    strict = run_cpc(gym.make(PAPER_LEARN), TRAINING_SIDE_SEED)
+    env = ToleranceCurriculum(gym.make(PAPER_LEARN), CurriculumSchedule())
+    loose = run_cpc(env, TRAINING_SIDE_SEED)
+    assert loose["termination_reason"] == strict["termination_reason"] == "captured"
+    assert loose["t"] < strict["t"] and loose["capture_error"] <= 0.10
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"stages": []}, "stages"),
+        ({"stages": [(0.0, 0.1)]}, "stages[0][0]"),
+        ({"window": 0}, "window"),
+        ({"threshold": 1.5}, "threshold"),
+    ],
+)
+def test_curriculum_rejects_bad_settings(kwargs, field):
+    with pytest.raises(ValueError, match=field.replace("[", r"\[").replace("]", r"\]")):
+        CurriculumSchedule(**kwargs)
+
+
+def test_set_capture_test_is_validated():
+    env = gym.make(PAPER_LEARN).unwrapped
+    with pytest.raises(ValueError, match="tolerance_m"):
+        env.set_capture_test(0.0, 0.02)
+    with pytest.raises(ValueError, match="obs_mode"):
+        gym.make("SpaceCapture-v1", obs_mode="pixels")
+    with pytest.raises(ValueError, match="capture_check"):
+        gym.make("SpaceCapture-v1", capture_check="sometimes")
