@@ -3,7 +3,11 @@
 * :mod:`agents.evaluate` — one evaluator for scripted experts and saved SB3 models alike
   (fixed evaluation seeds, per-episode metrics, bootstrap confidence intervals);
 * :mod:`agents.plots` — the figures of Xu et al. (2009), Figs. 6–8, for a recorded episode, and GIF/MP4 writing;
-* :mod:`agents.cli` — the ``spacecapture`` console script (``spacecapture evaluate ...``).
+* :mod:`agents.cli` — the ``spacecapture`` console script (``spacecapture evaluate ...``);
+* :mod:`agents.run_checks` — what is checked before a run starts (env-id mismatch, output paths, video format);
+* :mod:`agents.hyperparam_schema`, :mod:`agents.zoo_literal` — rl-baselines3-zoo hyper-parameter files, read
+  and validated without ``eval``;
+* :mod:`agents.robust_stats` — IQM, stratified bootstrap and performance profiles over runs (rliable).
 
 Nothing is imported here, so ``import agents`` stays cheap and has no side effects.
 """

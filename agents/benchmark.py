@@ -1,7 +1,7 @@
 """``spacecapture benchmark``: every policy on every env id, fixed evaluation seeds, one table.
 
     spacecapture benchmark [--episodes 100] [--policies cpc gjm attitude-hold zero] [--envs ...]
-                           [--jobs 2] [--out results/]
+                           [--jobs 2] [--out runs/benchmark]
 
 Policies are the scripted ones named, plus every shipped learned model
 (``agents/pretrained/*.zip``) unless ``--no-pretrained``.  Each (policy, env)
@@ -49,7 +49,9 @@ def _run_pair(job: tuple[str, str, int, int]) -> dict[str, Any]:
 
     env_id, policy, episodes, seed = job
     start = time.perf_counter()
-    report = evaluate(env_id, policy, episodes, seed=seed, progress=False)
+    # The table scores every policy on every env by design, shipped models included (their sidecars name one
+    # env each, and v0 ids for the models trained before v1): the mismatch is allowed and kept in the report.
+    report = evaluate(env_id, policy, episodes, seed=seed, progress=False, allow_env_mismatch=True)
     report["wall_time_s"] = round(time.perf_counter() - start, 1)
     return report
 
@@ -141,7 +143,8 @@ def run_learned(
     """Score every finished run under ``runs_root`` beside cpc; write learned.{json,md} and learning_curves.png."""
     from spacecapture_env.io import atomic_write_text
 
-    from .learned import find_runs, learning_curves, run_info, ship_best, stratified_bootstrap_iqm, trajectory_pair
+    from .learned import find_runs, learning_curves, profile_plot, run_info, ship_best, trajectory_pair
+    from .robust_stats import performance_profile, stratified_bootstrap_iqm
 
     runs = find_runs(runs_root)
     if not runs:
@@ -168,6 +171,7 @@ def run_learned(
         )
         groups.setdefault(name, {}).setdefault(rep["env_id"], []).append(rep["aggregate"]["success_rate"]["mean"])
     aggregates = {name: stratified_bootstrap_iqm(by_task) for name, by_task in groups.items()}
+    profiles = {name: performance_profile(by_task) for name, by_task in groups.items()}
 
     lines = [
         f"Per run: {episodes} evaluation episodes (seed block 0, the experts' episodes) of the final model.",
@@ -190,6 +194,8 @@ def run_learned(
         )
     out = Path(out)
     curves = learning_curves(runs, expert_success, out / "learning_curves.png")
+    profile_png = profile_plot(profiles, out / "performance_profiles.png")
+    lines += ["", f"Performance profiles (fraction of runs above each success rate, rliable): {profile_png.name}"]
     shipped = [str(p) for p in ship_best(reports, ship_to)] if ship_to is not None else []
     # The best learned run overall (success, then return) against the expert on its own env's episode 0.
     best = max(
@@ -202,6 +208,8 @@ def run_learned(
         "runs": reports,
         "experts": [{k: v for k, v in rep.items() if k != "per_episode"} for rep in experts],
         "iqm": aggregates,
+        "performance_profiles": profiles,
+        "performance_profiles_plot": str(profile_png),
         "shipped": shipped,
         "learning_curves": str(curves),
         "trajectories": {

@@ -1,7 +1,10 @@
 """The ``spacecapture`` command line (console script ``spacecapture = "agents.cli:main"``).
 
     spacecapture evaluate --policy cpc --env SpaceCapture-Paper-v1 --episodes 20 --seed 0 \\
-        [--json out.json] [--plot DIR] [--video FILE] [--env-kwargs JSON] [--no-progress]
+        [--json out.json] [--plot DIR] [--video FILE.gif|FILE.mp4] [--env-kwargs JSON] [--no-progress]
+        [--allow-env-mismatch] [--torch-threads T]
+
+Output paths are checked writable before the first episode (:mod:`agents.run_checks`).
 
 Also ``python -m agents.cli ...``.  Subcommands live in :data:`SUBCOMMANDS`:
 each is a (help, add-arguments function, run function) triple, so another
@@ -22,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 DEFAULT_ENV = "SpaceCapture-Paper-v1"
+DEFAULT_BENCHMARK_OUT = "runs/benchmark"  # untracked (runs/ is git-ignored): never over the shipped results/
 VIDEO_MAX_FRAMES = 300  # default cap on animation frames: the frame stride is chosen to stay under it
 VIDEO_SIZE = 400  # px, square frames of the animation
 EXIT_SIGNAL_BASE = 128  # shell convention: exit status 128 + signal number (130 for Ctrl-C, 143 for SIGTERM)
@@ -72,6 +76,7 @@ def _json_object(text: str) -> dict[str, Any]:
 def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``spacecapture evaluate``."""
     from .evaluate import EVALUATION_SEED_BASE, SEED_BLOCK, scripted_policy_names
+    from .run_checks import DEFAULT_EVAL_TORCH_THREADS
 
     parser.add_argument(
         "--policy",
@@ -93,7 +98,10 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", metavar="FILE", default=None, help="write the full report (per episode too) as JSON")
     parser.add_argument("--plot", metavar="DIR", default=None, help="record episode 0, write fig6/fig7/fig8.png here")
     parser.add_argument(
-        "--video", metavar="FILE", default=None, help="re-run episode 0 rendered and write it as .gif (or .mp4)"
+        "--video",
+        metavar="FILE",
+        default=None,
+        help="re-run episode 0 rendered and write it as FILE.gif or FILE.mp4 (MP4 needs imageio-ffmpeg)",
     )
     parser.add_argument(
         "--video-fps", type=_positive_float, default=20.0, help="animation frame rate, frames/s (default: %(default)s)"
@@ -110,9 +118,22 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="JSON",
         help="keyword arguments for gym.make as a JSON object, e.g. '{\"time_limit_s\": 60}' "
-        "(max_episode_steps allowed; set from time_limit_s when absent)",
+        "(time_limit_s sets the episode length; max_episode_steps allowed)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--allow-env-mismatch",
+        action="store_true",
+        help="score a saved model on another env id than the one its sidecar names (e.g. a -v0 model on -v1)",
+    )
+    parser.add_argument(
+        "--torch-threads",
+        metavar="T",
+        type=_positive_int,
+        default=DEFAULT_EVAL_TORCH_THREADS,
+        help="torch intra-op threads for a saved model (default: %(default)s; one small forward pass per decision "
+        "gains nothing from more)",
+    )
     parser.add_argument(
         "--trust-pickle",
         action="store_true",
@@ -191,28 +212,34 @@ def _frame_stride(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, A
     if args.video_stride is not None:
         return args.video_stride
     from .evaluate import make_env
+    from .time_limit import episode_steps
 
     env = make_env(env_id, env_kwargs)
     try:
-        max_steps = env.spec.max_episode_steps if env.spec is not None else None
+        max_steps = episode_steps(env)
     finally:
         env.close()
-    if not max_steps:
-        return 1
     return max(1, math.ceil(max_steps / VIDEO_MAX_FRAMES))
 
 
 def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``spacecapture evaluate``: evaluate, print the report, optionally write JSON, figures and an animation."""
     from .evaluate import evaluate, make_env, record_episode, validate_arguments
+    from .run_checks import check_output_dir, check_output_file, check_video_path, set_torch_threads
 
     try:
         validate_arguments(args.env, args.policy, args.episodes, args.seed, args.env_kwargs)
         make_env(args.env, args.env_kwargs).close()  # bad env kwargs are usage errors, found before any episode
+        # Every output is checked before the first episode: a run must not fail at its end on a bad path.
+        if args.json is not None:
+            check_output_file(args.json, "--json")
+        if args.plot is not None:
+            check_output_dir(args.plot, "--plot")
+        if args.video is not None:
+            check_video_path(args.video)
+        set_torch_threads(args.torch_threads)
     except ValueError as exc:
         parser.error(str(exc))
-    if args.video is not None and Path(args.video).suffix.lower() not in (".gif", ".mp4"):
-        parser.error(f"--video must end in .gif or .mp4, got {args.video!r}")
 
     command = list(getattr(args, "argv", None) or sys.argv)
     try:
@@ -226,9 +253,12 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
             progress=not args.no_progress,
             command=command,
             trust_pickle=args.trust_pickle,
+            allow_env_mismatch=args.allow_env_mismatch,
         )
     except ValueError as exc:
         parser.error(str(exc))
+    if report["env_mismatch"]:
+        print(f"note: {report['env_mismatch']} (--allow-env-mismatch)", file=sys.stderr)
     print(format_report(report))
     if args.json is not None:
         from spacecapture_env.io import atomic_write_text
@@ -251,6 +281,7 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
             frame_stride=stride,
             render_size=size,
             trust_pickle=args.trust_pickle,
+            allow_env_mismatch=args.allow_env_mismatch,
         )
         first = report["per_episode"][0]
         again = episode.metrics()
@@ -284,7 +315,11 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), help="env ids (default: the four case envs)")
     parser.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed block (default: 0)")
     parser.add_argument("--jobs", type=_positive_int, default=2, help="worker processes (default: 2)")
-    parser.add_argument("--out", default="results", help="output folder (default: results/)")
+    parser.add_argument(
+        "--out",
+        default=DEFAULT_BENCHMARK_OUT,
+        help="output folder (default: %(default)s, untracked; the README's tables come from results/)",
+    )
     parser.add_argument("--runs", default=None, help="also score every finished training run under this folder")
     parser.add_argument("--learned-episodes", type=_positive_int, default=20, help="episodes per run (default: 20)")
     parser.add_argument("--ship", default=None, help="copy the best run per (algo, env) here (e.g. agents/pretrained)")
@@ -297,6 +332,14 @@ def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentPar
 
     if args.no_scripted and args.runs is None:
         parser.error("--no-scripted needs --runs")
+    from .run_checks import check_output_dir
+
+    try:
+        check_output_dir(args.out, "--out")
+        if args.ship is not None:
+            check_output_dir(args.ship, "--ship")
+    except ValueError as exc:
+        parser.error(str(exc))
     if not args.no_scripted:
         policies = list(args.policies) + ([] if args.no_pretrained else pretrained_models())
         try:

@@ -52,7 +52,9 @@ import numpy as np
 import spacecapture_env
 from spacecapture_env.env import SpaceCaptureEnv
 
+from .run_checks import check_model_env
 from .sb3_loading import SB3_ALGORITHMS, load_sb3_policy, sidecar_paths
+from .time_limit import episode_steps, with_time_limit
 
 EVALUATION_SEED_BASE = 1_000_000
 SEED_BLOCK = 1000  # evaluation seeds per --seed value; also the most episodes one evaluation may have
@@ -202,17 +204,9 @@ def make_env(
     """``gym.make(env_id, **env_kwargs)`` for a SpaceCapture id, with errors as ``ValueError`` naming env_kwargs.
 
     ``env_kwargs`` may hold ``max_episode_steps`` (and any other ``gym.make``
-    keyword).  When it sets ``time_limit_s`` (s) but not ``max_episode_steps``,
-    the latter is set to ⌈time_limit_s × decision_rate_hz⌉ so gymnasium's
-    ``TimeLimit`` agrees with the env's own limit (see the env docstring).
+    keyword); ``time_limit_s`` is the episode length (:mod:`agents.time_limit`).
     """
-    kwargs = dict(env_kwargs or {})
-    if "time_limit_s" in kwargs and "max_episode_steps" not in kwargs:
-        rate = kwargs.get("decision_rate_hz", spacecapture_env.DECISION_RATE_HZ)
-        try:
-            kwargs["max_episode_steps"] = max(1, math.ceil(float(kwargs["time_limit_s"]) * float(rate) - 1e-6))
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise ValueError(f"env_kwargs: time_limit_s and decision_rate_hz must be numbers ({exc})") from exc
+    kwargs = with_time_limit(env_id, env_kwargs or {})
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
     if render_size is not None:
@@ -681,6 +675,7 @@ def evaluate(
     progress: bool = True,
     command: Sequence[str] | None = None,
     trust_pickle: bool = False,
+    allow_env_mismatch: bool = False,
 ) -> dict[str, Any]:
     """Evaluate ``policy_spec`` on ``env_id`` over ``episodes`` fixed-seed episodes; a JSON-ready report.
 
@@ -693,9 +688,11 @@ def evaluate(
     "policy_details", "episodes", "seed", "seeds", "seed_scheme", "per_episode",
     "aggregate", "units", "bootstrap", "command", "version"}``; ``command`` is
     what the caller passes (the CLI passes its argv), else None.
-    ``trust_pickle``: see :func:`load_policy`.
+    ``trust_pickle``: see :func:`load_policy`.  A model trained on another env id (its sidecar's) is a
+    ``ValueError`` unless ``allow_env_mismatch``; the report's ``env_mismatch`` then says so.
     """
     validate_arguments(env_id, policy_spec, episodes, seed, env_kwargs)
+    mismatch = check_model_env(policy_spec, env_id, allow_env_mismatch)
     seeds = evaluation_seeds(episodes, seed)
     env = make_env(env_id, env_kwargs)
     bar = None
@@ -711,7 +708,7 @@ def evaluate(
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(success=f"{successes}/{len(per_episode)}")
-        max_steps = env.spec.max_episode_steps if env.spec is not None else None
+        max_steps = episode_steps(env)
         details = describe_policy(policy, policy_spec)
     finally:
         if bar is not None:
@@ -723,6 +720,7 @@ def evaluate(
         "max_episode_steps": max_steps,
         "policy": policy_spec,
         "policy_details": details,
+        "env_mismatch": mismatch,
         "episodes": episodes,
         "seed": seed,
         "seeds": seeds,
@@ -753,6 +751,7 @@ def record_episode(
     render_size: tuple[int, int] | None = None,
     snapshot_every: int = SNAPSHOT_EVERY_STEPS,
     trust_pickle: bool = False,
+    allow_env_mismatch: bool = False,
 ) -> EpisodeResult:
     """Re-run evaluation episode ``index`` (env seed :func:`evaluation_seed` (index, seed)) with a record.
 
@@ -764,6 +763,7 @@ def record_episode(
     ``frame_stride``-th frame is kept in ``result.frames``.
     """
     validate_arguments(env_id, policy_spec, 1, seed, env_kwargs)
+    check_model_env(policy_spec, env_id, allow_env_mismatch)
     if not _is_int(index) or not 0 <= index < SEED_BLOCK:
         raise ValueError(f"index must be an int in [0, {SEED_BLOCK}), got {index!r}")
     env = make_env(env_id, env_kwargs, render_mode="rgb_array" if render else None, render_size=render_size)

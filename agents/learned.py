@@ -9,9 +9,10 @@ algorithm and env come from ``model.json``.
   the experts are scored on).
 * Aggregate over training seeds (and over tasks, per algorithm): the
   interquartile mean (IQM) of the per-run success rates with a 95 % stratified
-  bootstrap interval — runs are resampled with replacement *within* each task
-  (Agarwal et al., 2021, "Deep RL at the edge of the statistical precipice";
-  the method of the ``rliable`` package, written out here in a few lines).
+  bootstrap interval — runs are resampled with replacement *within* each task —
+  and the performance profile (fraction of runs above each success rate),
+  both computed by ``rliable`` (:mod:`agents.robust_stats`; Agarwal et al.,
+  2021, "Deep RL at the edge of the statistical precipice").
 * Learning curves: success rate and return of the periodic evaluations
   (``eval_log.csv``; evaluation seed block 1, disjoint from the reported
   block 0), mean over seeds with the min–max band, the expert's success rate
@@ -30,9 +31,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-BOOTSTRAP_RESAMPLES = 2000
-BOOTSTRAP_SEED = 0
 
 
 def find_runs(root: str | Path) -> list[Path]:
@@ -67,31 +65,6 @@ def _find_key(tree: Any, key: str) -> Any:
             if found is not None:
                 return found
     return None
-
-
-def iqm(values: np.ndarray) -> float:
-    """Interquartile mean: the mean of the middle 50 % of the values (ends cut by fractional weights)."""
-    x = np.sort(np.asarray(values, dtype=float).ravel())
-    n = len(x)
-    if n == 0:
-        return float("nan")
-    lo, hi = 0.25 * n, 0.75 * n
-    weights = np.clip(np.minimum(np.arange(1, n + 1), hi) - np.maximum(np.arange(n), lo), 0.0, 1.0)
-    return float((weights * x).sum() / weights.sum())
-
-
-def stratified_bootstrap_iqm(scores_by_task: Mapping[str, Sequence[float]]) -> dict[str, float]:
-    """IQM over all (task, run) scores and its 95 % stratified-bootstrap interval."""
-    tasks = [np.asarray(v, dtype=float) for v in scores_by_task.values() if len(v)]
-    if not tasks:
-        return {"iqm": float("nan"), "ci_low": float("nan"), "ci_high": float("nan"), "runs": 0}
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    point = iqm(np.concatenate(tasks))
-    boots = np.empty(BOOTSTRAP_RESAMPLES)
-    for b in range(BOOTSTRAP_RESAMPLES):
-        boots[b] = iqm(np.concatenate([t[rng.integers(0, len(t), len(t))] for t in tasks]))
-    low, high = np.percentile(boots, [2.5, 97.5])
-    return {"iqm": point, "ci_low": float(low), "ci_high": float(high), "runs": int(sum(len(t) for t in tasks))}
 
 
 def read_eval_log(run: Path) -> dict[str, np.ndarray]:
@@ -204,6 +177,24 @@ def success_plot(reports: Sequence[dict[str, Any]], path: str | Path) -> Path:
     ax.set_ylabel("success rate (%), 95 % bootstrap CI")
     ax.set_ylim(0, 105)
     ax.legend(fontsize=7, ncols=min(4, len(names)))
+    return save_figure(fig, path)
+
+
+def profile_plot(profiles: Mapping[str, Mapping[str, Sequence[float]]], path: str | Path) -> Path:
+    """Performance profiles (:func:`agents.robust_stats.performance_profile`), one line and 95 % band per agent."""
+    from .plots import _figure, save_figure
+
+    if not profiles:
+        raise ValueError("no performance profiles to plot")
+    fig, ax = _figure((5.5, 4.0))
+    for name, prof in sorted(profiles.items()):
+        tau = 100.0 * np.asarray(prof["tau"])
+        (line,) = ax.plot(tau, prof["fraction"], label=name)
+        ax.fill_between(tau, prof["ci_low"], prof["ci_high"], color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("success rate τ (%)")
+    ax.set_ylabel("fraction of runs with success > τ")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=7)
     return save_figure(fig, path)
 
 

@@ -19,7 +19,6 @@ import io
 import math
 import os
 import tempfile
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -277,8 +276,8 @@ def write_video(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: floa
     """Write ``frames`` (uint8 (H, W, 3) arrays) as an animation at ``fps`` frames per second; returns the path.
 
     ``.gif``: via imageio's Pillow plugin, looping.  ``.mp4``: via an ffmpeg
-    backend (``imageio-ffmpeg`` or ``av``); without one, a warning is issued
-    and a GIF is written beside it instead (same name, ``.gif`` suffix).
+    backend (``imageio-ffmpeg`` or ``av``); without one, ``ValueError`` (no
+    GIF is written in its place).
     The file is encoded in memory (or a private temporary folder) and then
     written atomically.
     """
@@ -294,22 +293,17 @@ def write_video(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: floa
     stack = _check_frames(frames)
     _sweep_leftovers(target)
     if suffix == ".mp4":
-        if ffmpeg_available():
-            try:
-                with tempfile.TemporaryDirectory() as folder:
-                    tmp = Path(folder) / "video.mp4"
-                    iio.imwrite(tmp, stack, fps=rate)
-                    atomic_write_bytes(target, tmp.read_bytes())
-                return target
-            except Exception as exc:
-                warnings.warn(f"MP4 writing failed ({exc}); writing a GIF instead", RuntimeWarning, stacklevel=2)
-        else:
-            warnings.warn(
-                "no ffmpeg backend for imageio (pip install imageio-ffmpeg); writing a GIF instead",
-                RuntimeWarning,
-                stacklevel=2,
+        if not ffmpeg_available():
+            # Refused, not replaced by a GIF: a file named .mp4 must be one (callers check this up front too).
+            raise ValueError(
+                f"writing {str(target)!r} needs an ffmpeg backend for imageio: pip install imageio-ffmpeg "
+                '(part of the render extra: pip install -e ".[render]"), or write a .gif'
             )
-        target = target.with_suffix(".gif")
+        with tempfile.TemporaryDirectory() as folder:
+            tmp = Path(folder) / "video.mp4"
+            iio.imwrite(tmp, stack, fps=rate)
+            atomic_write_bytes(target, tmp.read_bytes())
+        return target
     data = iio.imwrite("<bytes>", stack, extension=".gif", duration=1000.0 / rate, loop=0)
     atomic_write_bytes(target, data)
     return target

@@ -72,7 +72,9 @@ def sb3_classes() -> dict[str, Any]:
     try:
         import stable_baselines3 as sb3
     except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ValueError('loading a model .zip needs stable-baselines3 (pip install "spacecapture[train]")') from exc
+        from .run_checks import TRAIN_INSTALL_HINT
+
+        raise ValueError(f"loading a model .zip needs stable-baselines3: {TRAIN_INSTALL_HINT}") from exc
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3, "a2c": sb3.A2C, "ddpg": sb3.DDPG}
 
 

@@ -1,28 +1,28 @@
 """``spacecapture train``: PPO, SAC or TD3 (Stable-Baselines3) on a SpaceCapture env, with runs that survive a kill.
 
-    spacecapture train --algo {ppo,sac,td3} --env SpaceCapture-CaseB-v1 --timesteps N --seed S
+    spacecapture train --algo {ppo,sac,td3} --env SpaceCapture-CaseB-v1 [--timesteps N] --seed S
         [--n-envs K] [--hyperparams FILE] [--set KEY=VALUE ...] [--run-dir DIR] [--resume RUN_DIR]
         [--eval-every STEPS] [--eval-episodes E] [--eval-seed B] [--checkpoint-every STEPS]
-        [--bc-demos [EPISODES]] [--vec {dummy,subproc}] [--env-kwargs JSON] [--device DEV]
-        [--torch-threads T] [--no-progress] [--trust-pickle]
+        [--bc-demos [EPISODES]] [--bc-epochs N] [--bc-batch-size B] [--bc-lr LR] [--vec {dummy,subproc}]
+        [--env-kwargs JSON] [--device DEV] [--torch-threads T] [--no-progress] [--trust-pickle]
 
 Hyper-parameters
 ----------------
-``agents/hyperparams/<algo>.yml`` (or ``--hyperparams FILE``), in
-rl-baselines3-zoo's format: top-level keys are env ids or ``default``; the
-``default`` section is read first, then the env's own section over it, then
-the ``--set KEY=VALUE`` overrides (values parsed by ``yaml.safe_load``; a
-dotted key such as ``policy_kwargs.net_arch=[64,64]`` reaches into a dict).
-Every section and every override is validated by :func:`validate_hyperparams`:
-an unknown key raises ``ValueError`` naming it and listing the allowed ones, a
-wrong type or range raises ``ValueError`` too.  Strings are never evaluated:
-``activation_fn`` is one of :data:`ACTIVATIONS`, schedules are ``lin_<x>``.
+``agents/hyperparams/<algo>.yml`` (or ``--hyperparams FILE``): rl-baselines3-zoo
+files that ``python -m rl_zoo3.train --conf-file`` runs as they are; read,
+checked and turned into SB3 objects without ``eval`` by
+:mod:`agents.hyperparam_schema` (the env's own section, else ``default``;
+then the ``--set KEY=VALUE`` overrides).  Unknown keys, wrong types and
+ranges are ``ValueError`` naming the key.  ``--timesteps`` defaults to the
+file's ``n_timesteps``.  Behaviour cloning settings are flags
+(``--bc-epochs``, ``--bc-batch-size``, ``--bc-lr``), stored as ``bc`` in
+``config.yml``; rl_zoo3 would pass file keys to the SB3 constructor.
 
 Environments
 ------------
 ``make_vec_env`` (``DummyVecEnv``, or ``SubprocVecEnv`` with ``--vec
-subproc``) of :func:`agents.evaluate.make_env` (so ``--env-kwargs`` sets
-``max_episode_steps`` from ``time_limit_s`` as the evaluator does), env seeds
+subproc``) of :func:`agents.evaluate.make_env` (so a ``time_limit_s`` in
+``--env-kwargs`` is the episodes' one limit, as in the evaluator), env seeds
 ``S + rank`` at the first reset, then ``VecFrameStack(frame_stack)`` when
 frame_stack > 1, then ``VecNormalize`` when ``normalize``.  The statistics are
 therefore of the whole stack (12·k values): SB3's off-policy algorithms store
@@ -61,7 +61,10 @@ failed early) is started over by ``train`` or ``--resume``.
 
 Evaluation during training
 --------------------------
-Every ``--eval-every`` steps (default 10 % of the run; 0: never) the
+Every ``--eval-every`` steps (default 10 % of the run, and then only once the
+policy has been updated: after PPO's first rollout or SAC/TD3's
+``learning_starts``, with no evaluation at step 0 unless behaviour cloning
+trained the policy; 0: never) the
 in-memory model is wrapped in the evaluator's :class:`~agents.evaluate.SB3Policy`
 with a *copy* of the current normalization statistics and run through
 :func:`agents.evaluate.run_episode` / :func:`agents.evaluate.summarize` on the
@@ -88,10 +91,8 @@ does not replay the episodes the run began with.
 from __future__ import annotations
 
 import argparse
-import copy
 import dataclasses
 import datetime
-import difflib
 import functools
 import io
 import json
@@ -105,7 +106,7 @@ import subprocess
 import sys
 import time
 import warnings
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -115,6 +116,22 @@ from spacecapture_env.io import atomic_write_bytes, atomic_write_text
 
 from .evaluate import EVALUATION_SEED_BASE, SEED_BLOCK
 from .exit_cleanup import sweep_temp_files
+from .hyperparam_schema import (
+    ALGOS,
+    OFF_POLICY,
+    RUN_DEFAULTS,
+    _algo_class,
+    _check_algo,
+    _is_int,
+    apply_overrides,
+    default_hyperparams_path,
+    first_update_step,
+    load_hyperparams,
+    model_kwargs,
+    normalize_kwargs,
+    parse_overrides,
+    validate_hyperparams,
+)
 from .run_folder import (
     RunLock,
     RunLockedError,
@@ -125,21 +142,22 @@ from .run_folder import (
     restartable,
     sound_checkpoints,
 )
-from .safe_load import MAX_BUFFER_SIZE, MAX_LAYER_WIDTH, MAX_LAYERS, MAX_ROLLOUT_STEPS
-from .safe_yaml import load_yaml, load_yaml_file
+from .safe_yaml import load_yaml_file
 
-ALGOS = ("ppo", "sac", "td3")
-OFF_POLICY = ("sac", "td3")
 DEFAULT_ENV = "SpaceCapture-CaseB-v1"
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
-DEFAULT_SECTION = "default"
-ACTIVATIONS = ("tanh", "relu", "elu")  # activation_fn strings; mapped to torch.nn classes, never evaluated
-POLICIES = ("MlpPolicy",)
 VEC_KINDS = ("dummy", "subproc")
 DEFAULT_EVAL_EPISODES = 5
 DEFAULT_EVAL_SEED = 1  # evaluation seed block of the learning curve (the benchmark reports block 0)
 DEFAULT_BC_DEMOS = 20  # episodes for a bare --bc-demos: the expert ends most at capture, ~1600 decisions each
 DEFAULT_FRACTION = 0.1  # --eval-every and --checkpoint-every default to 10 % of the run
+# Behaviour cloning (--bc-demos): epochs over the demonstrations, minibatch size, Adam learning rate.  Options,
+# not hyper-parameters: rl_zoo3 would hand file keys to the SB3 constructor.
+DEFAULT_BC_EPOCHS = 20
+DEFAULT_BC_BATCH_SIZE = 256
+DEFAULT_BC_LR = 1.0e-3
+MAX_BC_EPOCHS = 10_000
+MAX_BC_BATCH_SIZE = 1 << 20
+LEGACY_BC_KEYS = {"bc_epochs": "epochs", "bc_batch_size": "batch_size", "bc_lr": "lr"}  # config.yml before v1
 EVAL_LOG_COLUMNS = (
     "timesteps",
     "time",
@@ -151,468 +169,7 @@ EVAL_LOG_COLUMNS = (
     "collisions",
     "eval_wall_s",
 )
-SCHEDULE_PATTERN = re.compile(r"^lin_([0-9.eE+-]+)$")
 EXIT_SIGNAL_BASE = 128  # shell convention: exit status 128 + signal number (130 for Ctrl-C, 143 for SIGTERM)
-# Upper bounds, so that a typo (learning_rate=3e4, n_steps=1e9) is an error naming the key, not a NaN or a
-# MemoryError deep inside torch.  Widths, layers, rollout and buffer sizes are shared with agents.safe_load.
-MAX_LEARNING_RATE = 1.0  # Adam diverges to NaN long before this
-MAX_BATCH_SIZE = 1 << 20
-MAX_EPOCHS = 10_000  # PPO n_epochs and behaviour-cloning epochs
-MAX_CRITICS = 16
-MAX_SHOWN_CHARS = 200  # a bad value is echoed at most this long in an error message
-
-
-# =========================================================================== hyper-parameters
-def _where(where: str, key: str) -> str:
-    return f"{where}: {key!r}"
-
-
-def _shown(value: Any) -> str:
-    """``repr(value)`` cut to :data:`MAX_SHOWN_CHARS`: an error message never prints a huge value."""
-    text = repr(value)
-    return text if len(text) <= MAX_SHOWN_CHARS else f"{text[:MAX_SHOWN_CHARS]}… ({len(text)} characters)"
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-
-
-def _int(lo: int | None = None, hi: int | None = None, also: tuple[int, ...] = ()) -> Callable[[str, str, Any], int]:
-    def check(where: str, key: str, value: Any) -> int:
-        if _is_int(value) and (int(value) in also or ((lo is None or value >= lo) and (hi is None or value <= hi))):
-            return int(value)
-        bounds = f"≥ {lo}" if hi is None else f"in [{lo}, {hi}]"
-        extra = f" (or {', '.join(map(str, also))})" if also else ""
-        raise ValueError(f"{_where(where, key)} must be an int {bounds}{extra}, got {_shown(value)}")
-
-    return check
-
-
-def _to_float(value: Any) -> float | None:
-    # YAML 1.1 (PyYAML) reads "3e-4" as a string: numeric strings are accepted for float fields.
-    if isinstance(value, (bool, np.bool_)):
-        return None
-    if isinstance(value, (int, float, np.integer, np.floating)):
-        return float(value)
-    if isinstance(value, str):
-        try:
-            return float(value)
-        except ValueError:
-            return None
-    return None
-
-
-def _float(
-    lo: float | None = None, hi: float | None = None, lo_open: bool = False, hi_open: bool = False
-) -> Callable[[str, str, Any], float]:
-    def check(where: str, key: str, value: Any) -> float:
-        x = _to_float(value)
-        ok = x is not None and math.isfinite(x)
-        if ok and lo is not None:
-            ok = x > lo if lo_open else x >= lo
-        if ok and hi is not None:
-            ok = x < hi if hi_open else x <= hi
-        if not ok:
-            parts = []
-            if lo is not None:
-                parts.append(f"{'>' if lo_open else '≥'} {lo:g}")
-            if hi is not None:
-                parts.append(f"{'<' if hi_open else '≤'} {hi:g}")
-            bounds = (" " + " and ".join(parts)) if parts else ""
-            raise ValueError(f"{_where(where, key)} must be a finite number{bounds}, got {_shown(value)}")
-        return float(x)  # type: ignore[arg-type]
-
-    return check
-
-
-def _bool(where: str, key: str, value: Any) -> bool:
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    raise ValueError(f"{_where(where, key)} must be true or false, got {_shown(value)}")
-
-
-def _choice(*options: str) -> Callable[[str, str, Any], str]:
-    def check(where: str, key: str, value: Any) -> str:
-        if isinstance(value, str) and value in options:
-            return value
-        raise ValueError(f"{_where(where, key)} must be one of {list(options)}, got {_shown(value)}")
-
-    return check
-
-
-def _schedule(where: str, key: str, value: Any, hi: float | None = None) -> float | str:
-    """A number in (0, hi], or ``lin_<x>``: linear decay from x to 0 over the run (rl-zoo's notation)."""
-
-    def ok(x: float | None) -> bool:
-        return x is not None and math.isfinite(x) and x > 0 and (hi is None or x <= hi)
-
-    if isinstance(value, str):
-        match = SCHEDULE_PATTERN.match(value.strip())
-        if match:
-            x = _to_float(match.group(1))
-            if ok(x):
-                return f"lin_{x:g}"
-    x = _to_float(value)
-    if ok(x):
-        return x  # type: ignore[return-value]
-    bounds = "> 0" if hi is None else f"in (0, {hi:g}]"
-    raise ValueError(
-        f"{_where(where, key)} must be a number {bounds} or 'lin_<number>' (linear decay), got {_shown(value)}"
-    )
-
-
-_learning_rate = functools.partial(_schedule, hi=MAX_LEARNING_RATE)
-
-
-def _optional(check: Callable[[str, str, Any], Any]) -> Callable[[str, str, Any], Any]:
-    def inner(where: str, key: str, value: Any) -> Any:
-        return None if value is None else check(where, key, value)
-
-    return inner
-
-
-def _sac_ent_coef(where: str, key: str, value: Any) -> float | str:
-    if isinstance(value, str) and (value == "auto" or value.startswith("auto_")):
-        if value == "auto":
-            return value
-        x = _to_float(value[5:])
-        if x is not None and math.isfinite(x) and x > 0:
-            return value
-    x = _to_float(value)
-    if x is not None and math.isfinite(x) and x >= 0:
-        return x
-    raise ValueError(
-        f"{_where(where, key)} must be a number ≥ 0, 'auto' or 'auto_<initial value>', got {_shown(value)}"
-    )
-
-
-def _target_entropy(where: str, key: str, value: Any) -> float | str:
-    if value == "auto":
-        return value
-    return _float()(where, key, value)
-
-
-def _train_freq(where: str, key: str, value: Any) -> int | list[Any]:
-    if _is_int(value) and value >= 1:
-        return int(value)
-    if (
-        isinstance(value, (list, tuple))
-        and len(value) == 2
-        and _is_int(value[0])
-        and value[0] >= 1
-        and value[1] in ("step", "episode")
-    ):
-        return [int(value[0]), value[1]]
-    raise ValueError(f"{_where(where, key)} must be an int ≥ 1 or [int ≥ 1, 'step' | 'episode'], got {_shown(value)}")
-
-
-def _layers(where: str, key: str, value: Any) -> list[int]:
-    if (
-        isinstance(value, (list, tuple))
-        and len(value) <= MAX_LAYERS
-        and all(_is_int(v) and 1 <= v <= MAX_LAYER_WIDTH for v in value)
-    ):
-        return [int(v) for v in value]
-    raise ValueError(
-        f"{_where(where, key)} must be a list of at most {MAX_LAYERS} layer widths (ints in [1, {MAX_LAYER_WIDTH}]), "
-        f"got {_shown(value)}"
-    )
-
-
-def _net_arch(heads: tuple[str, ...]) -> Callable[[str, str, Any], Any]:
-    def check(where: str, key: str, value: Any) -> Any:
-        if isinstance(value, Mapping):
-            _reject_unknown(value, heads, f"{where}: {key}")
-            return {head: _layers(where, f"{key}.{head}", layers) for head, layers in value.items()}
-        return _layers(where, key, value)
-
-    return check
-
-
-def _mapping(schema: Mapping[str, Callable[[str, str, Any], Any]]) -> Callable[[str, str, Any], dict[str, Any]]:
-    def check(where: str, key: str, value: Any) -> dict[str, Any]:
-        if not isinstance(value, Mapping):
-            raise ValueError(
-                f"{_where(where, key)} must be a mapping with keys among {sorted(schema)}, got {_shown(value)}"
-            )
-        _reject_unknown(value, schema, f"{where}: {key}")
-        return {k: schema[k](where, f"{key}.{k}", v) for k, v in value.items()}
-
-    return check
-
-
-NORMALIZE_SCHEMA = {
-    "norm_obs": _bool,
-    "norm_reward": _bool,
-    "clip_obs": _float(0.0, lo_open=True),
-    "clip_reward": _float(0.0, lo_open=True),
-    "epsilon": _float(0.0, lo_open=True),
-}
-
-
-def _normalize(where: str, key: str, value: Any) -> bool | dict[str, Any]:
-    """``true`` (VecNormalize's defaults: observations *and* rewards, as in rl-zoo), ``false``, or its kwargs."""
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    return _mapping(NORMALIZE_SCHEMA)(where, key, value)
-
-
-def _policy_kwargs_schema(algo: str) -> dict[str, Callable[[str, str, Any], Any]]:
-    schema: dict[str, Callable[[str, str, Any], Any]] = {
-        "net_arch": _net_arch(("pi", "vf") if algo == "ppo" else ("pi", "qf")),
-        "activation_fn": _choice(*ACTIVATIONS),
-    }
-    if algo in ("ppo", "sac"):
-        schema["log_std_init"] = _float(-20.0, 2.0)
-    if algo == "ppo":
-        schema["ortho_init"] = _bool
-    else:
-        schema["n_critics"] = _int(1, MAX_CRITICS)
-        schema["share_features_extractor"] = _bool
-    return schema
-
-
-COMMON_SCHEMA: dict[str, Callable[[str, str, Any], Any]] = {
-    "n_envs": _int(1, 256),
-    "policy": _choice(*POLICIES),
-    "frame_stack": _int(1, 64),
-    "normalize": _normalize,
-    "learning_rate": _learning_rate,
-    "batch_size": _int(2, MAX_BATCH_SIZE),
-    "gamma": _float(0.0, 1.0, lo_open=True),
-    # behaviour cloning (used with --bc-demos only)
-    "bc_epochs": _int(1, MAX_EPOCHS),
-    "bc_batch_size": _int(1, MAX_BATCH_SIZE),
-    "bc_lr": _float(0.0, MAX_LEARNING_RATE, lo_open=True),
-}
-ALGO_SCHEMAS: dict[str, dict[str, Callable[[str, str, Any], Any]]] = {
-    "ppo": {
-        "n_steps": _int(1, MAX_ROLLOUT_STEPS),
-        "gae_lambda": _float(0.0, 1.0),
-        "ent_coef": _float(0.0),
-        "clip_range": _schedule,
-        "clip_range_vf": _optional(_schedule),
-        "n_epochs": _int(1, MAX_EPOCHS),
-        "vf_coef": _float(0.0),
-        "max_grad_norm": _float(0.0, lo_open=True),
-        "target_kl": _optional(_float(0.0, lo_open=True)),
-        "normalize_advantage": _bool,
-        "use_sde": _bool,
-        "sde_sample_freq": _int(1, also=(-1,)),
-    },
-    "sac": {
-        "buffer_size": _int(1, MAX_BUFFER_SIZE),
-        "learning_starts": _int(0),
-        "train_freq": _train_freq,
-        "gradient_steps": _int(1, also=(-1,)),
-        "tau": _float(0.0, 1.0, lo_open=True),
-        "ent_coef": _sac_ent_coef,
-        "target_update_interval": _int(1),
-        "target_entropy": _target_entropy,
-        "use_sde": _bool,
-        "sde_sample_freq": _int(1, also=(-1,)),
-    },
-    "td3": {
-        "buffer_size": _int(1, MAX_BUFFER_SIZE),
-        "learning_starts": _int(0),
-        "train_freq": _train_freq,
-        "gradient_steps": _int(1, also=(-1,)),
-        "tau": _float(0.0, 1.0, lo_open=True),
-        "policy_delay": _int(1),
-        "target_policy_noise": _float(0.0),
-        "target_noise_clip": _float(0.0),
-        "noise_std": _float(0.0),  # σ of the Gaussian exploration noise (NormalActionNoise), action units
-    },
-}
-# Keys that configure the run, not the SB3 constructor.
-RUN_KEYS = ("n_envs", "policy", "frame_stack", "normalize", "noise_std", "bc_epochs", "bc_batch_size", "bc_lr")
-RUN_DEFAULTS: dict[str, Any] = {
-    "n_envs": 1,
-    "policy": "MlpPolicy",
-    "frame_stack": 1,
-    "normalize": False,
-    "bc_epochs": 10,
-    "bc_batch_size": 256,
-    "bc_lr": 1e-3,
-}
-
-
-def hyperparameter_schema(algo: str) -> dict[str, Callable[[str, str, Any], Any]]:
-    """Allowed top-level hyper-parameters of ``algo`` and their validators."""
-    _check_algo(algo)
-    schema = dict(COMMON_SCHEMA)
-    schema.update(ALGO_SCHEMAS[algo])
-    schema["policy_kwargs"] = _mapping(_policy_kwargs_schema(algo))
-    return schema
-
-
-def _check_algo(algo: Any) -> None:
-    if algo not in ALGOS:
-        raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
-
-
-def _reject_unknown(mapping: Mapping[str, Any], allowed: Any, where: str) -> None:
-    for key in mapping:
-        if not isinstance(key, str) or key not in allowed:
-            close = difflib.get_close_matches(str(key), [str(a) for a in allowed], n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(f"{where}: unknown key {key!r}{hint}; allowed: {sorted(allowed)}")
-
-
-def validate_hyperparams(params: Mapping[str, Any], algo: str, where: str = "hyper-parameters") -> dict[str, Any]:
-    """``params`` checked against ``algo``'s schema, with numbers normalized; raises ``ValueError`` naming the key.
-
-    Also checks what only a combination can break: PPO's ``batch_size`` must
-    not exceed ``n_steps × n_envs`` (one rollout), and a rollout must hold at
-    least 2 steps.
-    """
-    schema = hyperparameter_schema(algo)
-    if not isinstance(params, Mapping):
-        raise ValueError(f"{where} must be a mapping of hyper-parameters, got {type(params).__name__}")
-    _reject_unknown(params, schema, where)
-    out = {key: schema[key](where, key, value) for key, value in params.items()}
-    if algo == "ppo":
-        n_steps = out.get("n_steps", 2048)
-        n_envs = out.get("n_envs", 1)
-        batch = out.get("batch_size", 64)
-        if not 2 <= n_steps * n_envs <= MAX_ROLLOUT_STEPS:
-            raise ValueError(
-                f"{where}: 'n_steps' × 'n_envs' must be in [2, {MAX_ROLLOUT_STEPS}], got {n_steps} × {n_envs}"
-            )
-        if batch > n_steps * n_envs:
-            raise ValueError(
-                f"{where}: 'batch_size' {batch} exceeds one rollout, 'n_steps' × 'n_envs' = {n_steps * n_envs}"
-            )
-    return out
-
-
-def _registered_ids() -> list[str]:
-    import gymnasium as gym
-
-    return sorted(gym.envs.registry)
-
-
-def default_hyperparams_path(algo: str) -> Path:
-    """``agents/hyperparams/<algo>.yml``."""
-    _check_algo(algo)
-    return HYPERPARAMS_DIR / f"{algo}.yml"
-
-
-def load_hyperparams(path: str | os.PathLike, algo: str, env_id: str) -> dict[str, Any]:
-    """The hyper-parameters of ``env_id`` in the YAML file ``path``: ``default`` then the env's section over it.
-
-    Every section is validated (a typo anywhere in the file is an error, not
-    only in the section used); top-level keys must be ``default`` or a
-    registered gymnasium id.  Raises ``ValueError`` naming the file and key.
-    """
-    path = Path(path)
-    # Bounded and alias-free: a small file cannot expand into gigabytes (agents.safe_yaml).
-    data = load_yaml_file(path, f"hyper-parameter file {str(path)!r}")
-    if data is None:
-        data = {}
-    if not isinstance(data, Mapping):
-        raise ValueError(f"hyper-parameter file {str(path)!r} must map env ids (or 'default') to hyper-parameters")
-    known = set(_registered_ids())
-    sections: dict[str, dict[str, Any]] = {}
-    for key, section in data.items():
-        if key != DEFAULT_SECTION and key not in known:
-            close = difflib.get_close_matches(str(key), sorted(known), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise ValueError(
-                f"hyper-parameter file {str(path)!r}: top-level key {key!r} is neither {DEFAULT_SECTION!r} "
-                f"nor a registered env id{hint}"
-            )
-        sections[key] = validate_hyperparams(section or {}, algo, f"{path.name} [{key}]")
-    merged = dict(sections.get(DEFAULT_SECTION, {}))
-    merged.update(sections.get(env_id, {}))
-    return validate_hyperparams(merged, algo, f"{path.name} [{DEFAULT_SECTION} + {env_id}]")
-
-
-def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``["key=value", ...]`` as {key: YAML value}; ``ValueError`` on a missing ``=`` or bad YAML (no aliases)."""
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, text = str(item).partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise ValueError(f"--set expects KEY=VALUE (e.g. learning_rate=1.0e-4), got {item!r}")
-        out[key] = load_yaml(text, f"--set {key}: the value")
-    return out
-
-
-def apply_overrides(params: Mapping[str, Any], overrides: Mapping[str, Any], algo: str) -> dict[str, Any]:
-    """``params`` with ``overrides`` (dotted keys reach into dicts), validated like the file."""
-    out = copy.deepcopy(dict(params))
-    for key, value in overrides.items():
-        parts = key.split(".")
-        if len(parts) == 1:
-            out[key] = value
-            continue
-        node = out
-        for part in parts[:-1]:
-            child = node.get(part)
-            if isinstance(child, bool) and part == "normalize":
-                child = {} if child else {"norm_obs": False, "norm_reward": False}
-            if child is None:
-                child = {}
-            if not isinstance(child, dict):
-                raise ValueError(f"--set {key}: {part!r} is {child!r}, not a mapping")
-            node[part] = child
-            node = child
-        node[parts[-1]] = value
-    return validate_hyperparams(out, algo, "hyper-parameters after --set")
-
-
-# --------------------------------------------------------------------------- to SB3 objects
-def _schedule_value(value: float | str) -> Any:
-    if isinstance(value, str):
-        from stable_baselines3.common.utils import LinearSchedule
-
-        start = float(SCHEDULE_PATTERN.match(value).group(1))  # type: ignore[union-attr]
-        return LinearSchedule(start, 0.0, 1.0)  # progress_remaining 1 → start, 0 → 0
-    return float(value)
-
-
-def model_kwargs(params: Mapping[str, Any], algo: str, action_dim: int) -> dict[str, Any]:
-    """SB3 constructor keyword arguments from validated hyper-parameters (run keys removed, strings mapped)."""
-    import torch.nn as nn
-
-    kwargs = {k: copy.deepcopy(v) for k, v in params.items() if k not in RUN_KEYS}
-    if "learning_rate" in kwargs:
-        kwargs["learning_rate"] = _schedule_value(kwargs["learning_rate"])
-    for key in ("clip_range", "clip_range_vf"):
-        if kwargs.get(key) is not None:
-            kwargs[key] = _schedule_value(kwargs[key])
-    if isinstance(kwargs.get("train_freq"), list):
-        kwargs["train_freq"] = tuple(kwargs["train_freq"])
-    policy_kwargs = dict(kwargs.get("policy_kwargs") or {})
-    if "activation_fn" in policy_kwargs:
-        policy_kwargs["activation_fn"] = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}[
-            policy_kwargs["activation_fn"]
-        ]
-    kwargs["policy_kwargs"] = policy_kwargs
-    if algo == "td3":
-        sigma = float(params.get("noise_std", 0.1))
-        if sigma > 0:
-            from stable_baselines3.common.noise import NormalActionNoise
-
-            kwargs["action_noise"] = NormalActionNoise(np.zeros(action_dim), sigma * np.ones(action_dim))
-    return kwargs
-
-
-def normalize_kwargs(value: bool | Mapping[str, Any], gamma: float) -> dict[str, Any] | None:
-    """``VecNormalize`` kwargs for the ``normalize`` hyper-parameter, or None for no normalization."""
-    if value is False:
-        return None
-    kwargs: dict[str, Any] = {} if value is True else dict(value)  # type: ignore[arg-type]
-    kwargs.setdefault("gamma", gamma)  # only used by reward normalization: the discounted return's scale
-    return kwargs
-
-
-def _algo_class(algo: str) -> Any:
-    from stable_baselines3 import PPO, SAC, TD3
-
-    return {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
 
 
 # =========================================================================== environments and seeds
@@ -841,12 +398,23 @@ def write_model(model: Any, vecnorm: Any, zip_path: Path, sidecar: Mapping[str, 
     return {"model": zip_path.name, "vecnormalize": norm_name, "sidecar": json_path.name}
 
 
+def check_bc_options(epochs: Any, batch_size: Any, lr: Any) -> dict[str, Any]:
+    """Behaviour cloning settings as config.yml's ``bc`` entry; ``ValueError`` naming the flag and its range."""
+    if not _is_int(epochs) or not 1 <= epochs <= MAX_BC_EPOCHS:
+        raise ValueError(f"--bc-epochs must be an int in [1, {MAX_BC_EPOCHS}], got {epochs!r}")
+    if not _is_int(batch_size) or not 1 <= batch_size <= MAX_BC_BATCH_SIZE:
+        raise ValueError(f"--bc-batch-size must be an int in [1, {MAX_BC_BATCH_SIZE}], got {batch_size!r}")
+    if isinstance(lr, bool) or not isinstance(lr, (int, float)) or not (math.isfinite(lr) and 0 < lr <= 1):
+        raise ValueError(f"--bc-lr must be a finite number in (0, 1], got {lr!r}")
+    return {"epochs": int(epochs), "batch_size": int(batch_size), "lr": float(lr)}
+
+
 @dataclasses.dataclass
 class TrainOptions:
     """Everything ``spacecapture train`` needs to start a run (the CLI's arguments, resolved)."""
 
     algo: str
-    timesteps: int  # env steps in all (over every env)
+    timesteps: int | None  # env steps in all (over every env); None: the hyper-parameters' n_timesteps
     env_id: str = DEFAULT_ENV
     seed: int = 0
     n_envs: int | None = None  # None: the hyper-parameters' n_envs
@@ -858,6 +426,9 @@ class TrainOptions:
     eval_seed: int = DEFAULT_EVAL_SEED
     checkpoint_every: int | None = None  # env steps; None: 10 % of timesteps
     bc_demos: int = 0  # expert episodes for behaviour cloning; 0: none
+    bc_epochs: int = DEFAULT_BC_EPOCHS
+    bc_batch_size: int = DEFAULT_BC_BATCH_SIZE
+    bc_lr: float = DEFAULT_BC_LR
     vec: str = "dummy"
     env_kwargs: dict[str, Any] | None = None
     device: str = "cpu"
@@ -875,7 +446,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
     from .evaluate import make_env, validate_arguments
 
     _check_algo(options.algo)
-    if not _is_int(options.timesteps) or options.timesteps < 1:
+    if options.timesteps is not None and (not _is_int(options.timesteps) or options.timesteps < 1):
         raise ValueError(f"--timesteps must be an int ≥ 1, got {options.timesteps!r}")
     validate_arguments(options.env_id, "zero", 1, 0, options.env_kwargs)
     make_env(options.env_id, options.env_kwargs).close()  # bad env kwargs fail now, not in a worker
@@ -886,6 +457,10 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         overrides["n_envs"] = options.n_envs
     params = apply_overrides(params, overrides, options.algo)
     resolved = {**RUN_DEFAULTS, **params}
+    timesteps = options.timesteps if options.timesteps is not None else resolved.get("n_timesteps")
+    if timesteps is None:
+        raise ValueError(f"--timesteps is required: {path.name} sets no n_timesteps for {options.env_id}")
+    bc = check_bc_options(options.bc_epochs, options.bc_batch_size, options.bc_lr)
     n_envs = resolved["n_envs"]
     check_training_seed(options.seed, n_envs)
     if options.bc_demos:
@@ -907,23 +482,28 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
     from .devices import check_device
 
     check_device(options.device)
-    default_step = max(1, round(DEFAULT_FRACTION * options.timesteps))
+    default_step = max(1, round(DEFAULT_FRACTION * timesteps))
+    # Under the default schedule, evaluations wait for the first update: before it, the policy is the initial
+    # one (a 4 000-step PPO run once spent 103 of 114 s evaluating it).  An explicit --eval-every is kept as is.
+    eval_after = first_update_step(options.algo, resolved) if options.eval_every is None else 0
     run_dir = Path(options.run_dir) if options.run_dir else default_run_dir(options.algo, options.env_id, options.seed)
     check_free_for_train(run_dir, resolved["normalize"] is not False)
     return {
         "algo": options.algo,
         "env_id": options.env_id,
         "env_kwargs": options.env_kwargs,
-        "total_timesteps": int(options.timesteps),
+        "total_timesteps": int(timesteps),
         "seed": int(options.seed),
         "hyperparams_file": str(path),
         "overrides": list(options.overrides),
         "hyperparams": resolved,
         "eval_every": default_step if options.eval_every is None else int(options.eval_every),
+        "eval_after": int(eval_after),
         "eval_episodes": int(options.eval_episodes),
         "eval_seed": int(options.eval_seed),
         "checkpoint_every": default_step if options.checkpoint_every is None else int(options.checkpoint_every),
         "bc_demos": int(options.bc_demos),
+        "bc": bc,
         "vec": options.vec,
         "device": options.device,
         "torch_threads": int(options.torch_threads),
@@ -1100,6 +680,8 @@ def _run_callback(run: Run, vecnorm: Any, progress: bool) -> Any:
                 # The last rollout's update is still to come: the final checkpoint and evaluation follow learn().
                 return True
             # The evaluation first: its row is on disk before the checkpoint that would skip past it.
+            if now >= self.next_eval and now <= run.config.get("eval_after", 0):
+                self.next_eval = self._next(now, run.config["eval_every"])  # no update yet: nothing new to score
             if now >= self.next_eval:
                 row = run.evaluate(self.model, vecnorm)
                 _report_eval(row, self.bar)
@@ -1182,7 +764,7 @@ def _evaluate_if_due(run: Run, model: Any, vecnorm: Any, final: bool = False) ->
     steps = int(model.num_timesteps)
     if not every or any(row["timesteps"] == steps for row in run.eval_rows):
         return
-    if final or steps % every == 0:
+    if final or (steps % every == 0 and steps > run.config.get("eval_after", 0)):
         _report_eval(run.evaluate(model, vecnorm))
 
 
@@ -1204,7 +786,7 @@ def _tensorboard_dir(run_dir: Path) -> str | None:
         import tensorboard  # noqa: F401
     except ImportError:
         warnings.warn(
-            "tensorboard is not installed (pip install tensorboard, or spacecapture[train]): "
+            'tensorboard is not installed (pip install tensorboard, or pip install -e ".[train]" in the checkout): '
             "training continues without TensorBoard logs",
             stacklevel=2,
         )
@@ -1217,7 +799,7 @@ def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, 
 
     from .bc import collect_demonstrations, pretrain
 
-    hp = config["hyperparams"]
+    bc = config["bc"]
     episodes = config["bc_demos"]
     print(f"behaviour cloning: {episodes} cpc expert episodes on {run.env_id} ...", flush=True)
     start = time.perf_counter()
@@ -1234,7 +816,7 @@ def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, 
         inputs = vecnorm.normalize_obs(obs)
     else:
         inputs = obs
-    losses = pretrain(model, inputs, actions, hp["bc_epochs"], hp["bc_batch_size"], hp["bc_lr"])
+    losses = pretrain(model, inputs, actions, bc["epochs"], bc["batch_size"], bc["lr"])
     print(
         f"behaviour cloning: {stats['steps']} samples, expert success {100 * stats['success_rate']:.0f}%, "
         f"loss {losses[0]:.4f} → {losses[-1]:.4f} over {len(losses)} epochs ({time.perf_counter() - start:.0f} s)",
@@ -1251,9 +833,9 @@ def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, 
                 "demo_mean_return": stats["mean_return"],
                 "demo_mean_time_to_capture_s": stats["mean_time_to_capture"],
                 "losses": losses,
-                "epochs": hp["bc_epochs"],
-                "batch_size": hp["bc_batch_size"],
-                "lr": hp["bc_lr"],
+                "epochs": bc["epochs"],
+                "batch_size": bc["batch_size"],
+                "lr": bc["lr"],
                 "collect_wall_s": round(collect_s, 1),
             },
         }
@@ -1326,7 +908,7 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
             if config["bc_demos"]:
                 _behaviour_cloning(run, model, vecnorm, config)
                 run.write_meta()
-            if config["eval_every"]:
+            if config["eval_every"] and (config["bc_demos"] or not config.get("eval_after", 0)):
                 _report_eval(run.evaluate(model, vecnorm))  # before checkpoint 0, as at every step
             run.save_checkpoint(model, vecnorm)
         else:
@@ -1367,7 +949,11 @@ def _read_run(folder: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     config = load_yaml_file(folder / "config.yml", f"--resume {str(folder)!r}: config.yml")
     if not isinstance(config, dict) or config.get("algo") not in ALGOS:
         raise ValueError(f"--resume {str(folder)!r}: config.yml is not a training configuration")
-    config["hyperparams"] = validate_hyperparams(config["hyperparams"], config["algo"], "config.yml hyperparams")
+    hp = dict(config.get("hyperparams") or {})
+    legacy = {LEGACY_BC_KEYS[key]: hp.pop(key) for key in list(hp) if key in LEGACY_BC_KEYS}
+    config.setdefault("bc", {"epochs": DEFAULT_BC_EPOCHS, "batch_size": DEFAULT_BC_BATCH_SIZE, "lr": DEFAULT_BC_LR})
+    config["bc"].update(legacy)  # older runs kept behaviour cloning settings among the hyper-parameters
+    config["hyperparams"] = validate_hyperparams(hp, config["algo"], "config.yml hyperparams")
     check_device(config.get("device", "cpu"), f"--resume {str(folder)!r}: config.yml device")
     meta_path = folder / "meta.json"
     meta: dict[str, Any] = {}
@@ -1451,18 +1037,23 @@ def resume(
 # =========================================================================== command line
 RUN_OPTIONS = (
     "algo", "env", "timesteps", "seed", "n_envs", "hyperparams", "overrides", "run_dir", "eval_every",
-    "eval_episodes", "eval_seed", "checkpoint_every", "bc_demos", "vec", "env_kwargs", "device", "torch_threads",
+    "eval_episodes", "eval_seed", "checkpoint_every", "bc_demos", "bc_epochs", "bc_batch_size", "bc_lr", "vec",
+    "env_kwargs", "device", "torch_threads",
 )  # fmt: skip
 
 
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``spacecapture train`` (run-defining ones default to None so --resume can refuse them)."""
-    from .cli import _json_object, _non_negative_int, _positive_int
+    from .cli import _json_object, _non_negative_int, _positive_float, _positive_int
 
     parser.add_argument("--algo", choices=ALGOS, default=None, help="algorithm (required unless --resume)")
     parser.add_argument("--env", default=None, help=f"gymnasium env id (default: {DEFAULT_ENV})")
     parser.add_argument(
-        "--timesteps", metavar="N", type=_positive_int, default=None, help="env steps in all (required unless --resume)"
+        "--timesteps",
+        metavar="N",
+        type=_positive_int,
+        default=None,
+        help="env steps in all (default: the hyper-parameter file's n_timesteps)",
     )
     parser.add_argument(
         "--seed",
@@ -1536,6 +1127,18 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"behaviour cloning warm start from EPISODES cpc expert episodes (bare flag: {DEFAULT_BC_DEMOS}; "
         "default: none)",
     )
+    parser.add_argument(
+        "--bc-epochs", metavar="N", type=_positive_int, default=None,
+        help=f"behaviour cloning: epochs over the demonstrations (default: {DEFAULT_BC_EPOCHS})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--bc-batch-size", metavar="B", type=_positive_int, default=None,
+        help=f"behaviour cloning: minibatch size (default: {DEFAULT_BC_BATCH_SIZE})",
+    )  # fmt: skip
+    parser.add_argument(
+        "--bc-lr", metavar="LR", type=_positive_float, default=None,
+        help=f"behaviour cloning: Adam learning rate (default: {DEFAULT_BC_LR:g})",
+    )  # fmt: skip
     parser.add_argument("--vec", choices=VEC_KINDS, default=None, help="vectorized env class (default: dummy)")
     parser.add_argument(
         "--env-kwargs",
@@ -1566,8 +1169,6 @@ def options_from_args(args: argparse.Namespace) -> TrainOptions:
     """:class:`TrainOptions` from parsed ``spacecapture train`` arguments (defaults filled in)."""
     if args.algo is None:
         raise ValueError("--algo is required (or --resume RUN_DIR)")
-    if args.timesteps is None:
-        raise ValueError("--timesteps is required (or --resume RUN_DIR)")
     cli_args = {k: v for k, v in vars(args).items() if k not in ("run",) and not callable(v)}
 
     def pick(value: Any, default: Any) -> Any:
@@ -1587,6 +1188,9 @@ def options_from_args(args: argparse.Namespace) -> TrainOptions:
         eval_seed=pick(args.eval_seed, DEFAULT_EVAL_SEED),
         checkpoint_every=args.checkpoint_every,
         bc_demos=pick(args.bc_demos, 0),
+        bc_epochs=pick(args.bc_epochs, DEFAULT_BC_EPOCHS),
+        bc_batch_size=pick(args.bc_batch_size, DEFAULT_BC_BATCH_SIZE),
+        bc_lr=pick(args.bc_lr, DEFAULT_BC_LR),
         vec=pick(args.vec, "dummy"),
         env_kwargs=args.env_kwargs,
         device=pick(args.device, "cpu"),
@@ -1597,9 +1201,30 @@ def options_from_args(args: argparse.Namespace) -> TrainOptions:
     )
 
 
+TRAIN_MODULES = ("yaml", "torch", "stable_baselines3")  # (import name): what the train extra brings
+
+
+def _missing_train_modules() -> list[str]:
+    """The train extra's modules that cannot be imported (checked before anything is validated or written)."""
+    import importlib.util
+
+    def missing(name: str) -> bool:
+        try:
+            return importlib.util.find_spec(name) is None
+        except (ImportError, ValueError):  # a module set to None in sys.modules, or a broken parent package
+            return True
+
+    return [name for name in TRAIN_MODULES if missing(name)]
+
+
 def run_train_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``spacecapture train``: start a run (or ``--resume`` one); bad options are usage errors (status 2)."""
     command = list(getattr(args, "argv", None) or sys.argv)
+    missing = _missing_train_modules()
+    if missing:
+        from .run_checks import TRAIN_INSTALL_HINT
+
+        parser.error(f"spacecapture train needs {', '.join(missing)}, which is not installed: {TRAIN_INSTALL_HINT}")
     try:
         if args.resume is not None:
             given = [

@@ -60,13 +60,9 @@ def _register_all() -> None:
     for env_id, kwargs in {**ENV_IDS, **LEARNER_ENV_IDS}.items():
         if env_id in registry:
             continue
-        rate = kwargs.get("decision_rate_hz", DECISION_RATE_HZ)
-        register(
-            id=env_id,
-            entry_point=ENTRY_POINT,
-            kwargs=dict(kwargs),
-            max_episode_steps=round(kwargs["time_limit_s"] * rate),
-        )
+        # No max_episode_steps: the env truncates itself at its own time_limit_s, the one owner of the
+        # episode length (a registered TimeLimit cut gym.make(id, time_limit_s=200) at 120 s).
+        register(id=env_id, entry_point=ENTRY_POINT, kwargs=dict(kwargs))
 
 
 _register_all()

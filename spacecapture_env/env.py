@@ -158,7 +158,7 @@ class SpaceCaptureEnv(gym.Env):
     drifts no more than ε_p) — success — or on collision (base or arm other
     than the gripper touching the target) — failure.  Both are tested at
     each decision instant.  Truncated at ``time_limit_s`` (Paper: 120 s,
-    cases: 150 s); ``TimeLimit`` from the registration agrees.  Case D
+    cases: 150 s), by the env itself.  Case D
     episodes run to the time limit with ``info["case"] == "D"``.  ``info["case"]``
     is the case of the target's nominal path over the episode's time limit,
     fixed at reset (a path that reaches the RWS only after the time limit is D).
@@ -178,13 +178,18 @@ class SpaceCaptureEnv(gym.Env):
     range, robots the physics solver cannot integrate soundly at the chosen
     ``physics_substep_s`` are refused with a ``ValueError`` naming the rule
     (``spacecapture_env.soundness.check_integrable``: link and base radii of
-    gyration, arm-to-base mass ratio, sub-steps to reach a speed limit, joints
+    gyration, arm-to-base mass ratio, rotation per sub-step at full torque, joints
     and wheel strong enough to carry what they drive); should a step still
     leave physical bounds (non-finite state, momentum drift 100× the bound,
     governors overrun), it raises ``UnsoundPhysicsError`` (a ``ValueError``)
-    instead of returning inf/NaN.  When changing ``time_limit_s`` through
-    ``gym.make`` pass ``max_episode_steps = time_limit_s × decision_rate_hz``
-    as well.
+    instead of returning inf/NaN.  ``time_limit_s`` alone sets the episode
+    length: the env returns ``truncated=True`` at t ≥ ``time_limit_s``, and
+    the ids register no
+    ``max_episode_steps`` (``env.spec.max_episode_steps`` is None; the length
+    in decisions is ⌈time_limit_s × decision_rate_hz⌉,
+    ``agents.time_limit.episode_steps(env)``).  An explicit
+    ``max_episode_steps`` passed to ``gym.make`` still adds gymnasium's
+    ``TimeLimit``.
 
     ## Learner interface
 

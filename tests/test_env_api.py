@@ -77,14 +77,27 @@ def test_registered_ids_are_the_documented_ones():
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
-def test_max_episode_steps_matches_time_limit(env_id):
+def test_the_env_is_the_one_owner_of_the_time_limit(env_id):
     spec = gym.spec(env_id)
     time_limit = ENV_IDS[env_id]["time_limit_s"]
-    assert spec.max_episode_steps == round(time_limit * 20)
+    assert spec.max_episode_steps is None  # no registered TimeLimit that could disagree with time_limit_s
     env = gym.make(env_id)
     assert env.unwrapped.time_limit_s == time_limit
     assert env.unwrapped.decision_rate == 20.0
     env.close()
+
+
+def test_a_longer_time_limit_is_honoured():
+    """v1 before this fix: the registration's TimeLimit cut time_limit_s=200 at 120 s."""
+    env = gym.make("SpaceCapture-v1", time_limit_s=200.0, decision_rate_hz=2.0)
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        *_, terminated, truncated, info = env.step(np.zeros(3))
+        steps += 1
+        if terminated or truncated:
+            break
+    assert truncated and steps == 400 and info["t"] == pytest.approx(200.0)
 
 
 @pytest.mark.filterwarnings("ignore:.*Box observation space m")

@@ -310,14 +310,17 @@ def test_cli_needs_a_subcommand(capsys):
     assert excinfo.value.code == 2
 
 
-def test_write_video_gif_and_mp4_fallback(tmp_path, monkeypatch):
+def test_write_video_gif_and_mp4(tmp_path, monkeypatch):
     frames = [np.full((64, 64, 3), v, dtype=np.uint8) for v in (0, 120, 240)]
     gif = plots.write_video(frames, tmp_path / "a.gif", fps=10)
     assert gif.read_bytes()[:6] == b"GIF89a"
+    if plots.ffmpeg_available():
+        mp4 = plots.write_video(frames, tmp_path / "m.mp4", fps=10)
+        assert mp4 == tmp_path / "m.mp4" and mp4.read_bytes()[4:8] == b"ftyp"  # an MP4 container, not a GIF
     monkeypatch.setattr(plots, "ffmpeg_available", lambda: False)
-    with pytest.warns(RuntimeWarning, match="GIF"):
-        written = plots.write_video(frames, tmp_path / "b.mp4", fps=10)
-    assert written == tmp_path / "b.gif" and written.read_bytes()[:6] == b"GIF89a"
+    with pytest.raises(ValueError, match="imageio-ffmpeg"):
+        plots.write_video(frames, tmp_path / "b.mp4", fps=10)
+    assert not (tmp_path / "b.mp4").exists() and not (tmp_path / "b.gif").exists()
     with pytest.raises(ValueError, match="frames"):
         plots.write_video([], tmp_path / "c.gif", fps=10)
     with pytest.raises(ValueError, match="fps"):

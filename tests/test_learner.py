@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import spacecapture_env
+from agents.time_limit import episode_steps
 from baselines import make_policy
 from spacecapture_env.curriculum import CurriculumSchedule, ToleranceCurriculum
 from spacecapture_env.estimation import ESTIMATE_NAMES, TargetEstimator, estimate_features
@@ -22,7 +23,7 @@ def run_cpc(env, seed):
     policy = make_policy("cpc", env)
     while True:
         action, _ = policy.predict(obs, deterministic=True)
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             return info
 
@@ -35,7 +36,7 @@ def test_learner_ids_keep_the_task_and_change_the_interface():
     base = env.unwrapped
     assert base.control_mode == "rate" and base.decision_rate == 5.0 and base.capture_check == "substep"
     assert base.capture_test == (0.01, 0.02)  # the benchmark's strict test
-    assert base.time_limit_s == 120.0 and env.spec.max_episode_steps == 600
+    assert base.time_limit_s == 120.0 and episode_steps(env) == 600
     assert env.observation_space.shape == (OBSERVATION_SIZE + len(ESTIMATE_NAMES),)
 
 

@@ -30,6 +30,12 @@ def test_shipped_model_loads_and_acts(path):
 @pytest.mark.skipif(not MODELS, reason="no shipped models in agents/pretrained")
 def test_shipped_model_evaluates_like_the_expert():
     short = {"time_limit_s": 5.0}
-    learned = evaluate("SpaceCapture-Paper-v1", MODELS[0], 1, env_kwargs=short, progress=False)
+    # The shipped models' sidecars name v0 ids (trained before v1's dynamics): scored on v1 only when asked.
+    with pytest.raises(ValueError, match="--allow-env-mismatch"):
+        evaluate("SpaceCapture-Paper-v1", MODELS[0], 1, env_kwargs=short, progress=False)
+    learned = evaluate(
+        "SpaceCapture-Paper-v1", MODELS[0], 1, env_kwargs=short, progress=False, allow_env_mismatch=True
+    )
+    assert "trained on" in learned["env_mismatch"]
     expert = evaluate("SpaceCapture-Paper-v1", "cpc", 1, env_kwargs=short, progress=False)
     assert learned["per_episode"][0].keys() == expert["per_episode"][0].keys()

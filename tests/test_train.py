@@ -397,3 +397,65 @@ def test_resume_refuses_a_run_that_is_still_training(runs, tmp_path, capsys):
         holder.wait()
     # The holder died without releasing anything: the kernel dropped its lock, so the run resumes.
     assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
+
+
+# --------------------------------------------------------------------------- rl_zoo3 files: project options, defaults
+def test_behaviour_cloning_settings_are_flags_not_file_keys(tmp_path, capsys):
+    from agents.train import TrainOptions, prepare_training
+
+    config = prepare_training(
+        TrainOptions(algo="ppo", timesteps=64, bc_epochs=3, bc_batch_size=16, bc_lr=1e-4, run_dir=str(tmp_path / "r"))
+    )
+    assert config["bc"] == {"epochs": 3, "batch_size": 16, "lr": 1e-4}
+    assert not any(key.startswith("bc_") for key in config["hyperparams"])
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--algo", "ppo", "--timesteps", "64", "--set", "bc_epochs=5", "--run-dir", str(tmp_path / "s")])
+    assert exc.value.code == 2 and "use --bc-epochs" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=r"--bc-lr must be a finite number in \(0, 1\]"):
+        prepare_training(TrainOptions(algo="ppo", timesteps=64, bc_lr=2.0, run_dir=str(tmp_path / "t")))
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--resume", str(tmp_path / "r"), "--bc-epochs", "2"])
+    assert exc.value.code == 2 and "--bc-epochs" in capsys.readouterr().err
+
+
+def test_timesteps_default_to_the_files_n_timesteps(tmp_path):
+    from agents.train import TrainOptions, prepare_training
+
+    config = prepare_training(TrainOptions(algo="sac", timesteps=None, run_dir=str(tmp_path / "r")))
+    expected = load_hyperparams(default_hyperparams_path("sac"), "sac", "SpaceCapture-CaseB-v1")["n_timesteps"]
+    assert config["total_timesteps"] == expected == 100_000
+    assert "n_timesteps" not in model_kwargs(config["hyperparams"], "sac", 3)  # a run key, not an SB3 argument
+
+
+def test_an_old_run_with_bc_keys_among_its_hyperparameters_still_resumes(runs, tmp_path):
+    import yaml
+
+    from agents.train import prepare_resume
+
+    run_dir = tmp_path / "old"
+    shutil.copytree(runs["ppo"], run_dir)
+    config = yaml.safe_load((run_dir / "config.yml").read_text())
+    config.pop("bc")
+    config["hyperparams"].update({"bc_epochs": 7, "bc_batch_size": 64, "bc_lr": 0.002})  # the format before v1
+    (run_dir / "config.yml").write_text(yaml.safe_dump(config))
+    read, _ = prepare_resume(run_dir)
+    assert read["bc"] == {"epochs": 7, "batch_size": 64, "lr": 0.002}
+    assert not any(key.startswith("bc_") for key in read["hyperparams"])
+
+
+def test_default_schedule_evaluates_only_after_the_first_update(tmp_path):
+    # One 128-step PPO rollout is the whole run: the default schedule (10 % of the run) must not evaluate the
+    # initial policy 10 times; the one evaluation is of the updated model at the end.
+    run_dir = tmp_path / "tiny"
+    args = _train_args("ppo", run_dir, 128)
+    i = args.index("--eval-every")
+    del args[i : i + 2]
+    args[args.index("--n-envs") + 1] = "1"
+    args[args.index("n_steps=64")] = "n_steps=128"
+    assert main(args) == 0
+    rows = json.loads((run_dir / "eval_log.json").read_text())["rows"]
+    assert [row["timesteps"] for row in rows] == [128]
+    import yaml
+
+    config = yaml.safe_load((run_dir / "config.yml").read_text())
+    assert config["eval_after"] == 128 and config["eval_every"] == 13

@@ -1,10 +1,16 @@
-# PPO hyper-parameters for spacecapture (rl-baselines3-zoo format: top-level keys are env ids or "default";
-# "default" is read first, the env's own section over it, then `spacecapture train --set KEY=VALUE`).
-# Allowed keys and their checks: agents/train.py (validate_hyperparams).  Unknown keys are errors.
+# PPO hyper-parameters for spacecapture, in rl-baselines3-zoo's format, run as they are by
+#   python -m rl_zoo3.train --algo ppo --env ID --gym-packages spacecapture_env --conf-file agents/hyperparams/ppo.yml
+# and by `spacecapture train`, which reads them without eval (agents/hyperparam_schema.py; unknown keys are errors).
+# Top-level keys are env ids or "default": as in rl_zoo3 an env's own section, if any, replaces "default" whole
+# (no merging); `spacecapture train --set KEY=VALUE` applies last.  Strings that rl_zoo3 evaluates (policy_kwargs)
+# may hold literals, dict(...) and nn.Tanh / nn.ReLU / nn.ELU only.  Behaviour cloning settings are flags of
+# `spacecapture train` (--bc-epochs, --bc-batch-size, --bc-lr), not keys here: rl_zoo3 would pass them to SB3.
 #
 # The env (spacecapture_env/env.py): 20 Hz decisions, Case A/B/C episodes of 3000 steps (150 s) that usually
 # end by capture after 45–80 s (900–1600 steps); dense potential-based progress reward plus +10 on capture.
 default:
+  # The run length rl_zoo3 needs (-n overrides it); spacecapture train's default for --timesteps.
+  n_timesteps: !!float 1e5
   n_envs: 4
   policy: MlpPolicy
   # The observation has no target velocity: the policy must difference successive camera readings.  4 frames
@@ -19,7 +25,7 @@ default:
   n_steps: 1024          # per env: 4 × 1024 = 4096 steps (≈ 1.4 episodes) per update
   batch_size: 256
   n_epochs: 10
-  learning_rate: 3.0e-4  # written 3.0e-4, not 3e-4: YAML 1.1 reads the latter as a string (accepted too)
+  learning_rate: 3.0e-4  # written 3.0e-4, not 3e-4: YAML 1.1 reads the latter as a string (refused)
   # Horizon 1/(1−γ) = 500 steps = 25 s: the time scale of an arm move at the 0.1 rad/s joint speed limit.
   # The capture bonus 1000+ steps away is carried by the potential-based progress term, not by γ.
   gamma: 0.998
@@ -28,15 +34,10 @@ default:
   ent_coef: 0.0          # exploration comes from the Gaussian's σ (log_std_init below), not an entropy bonus
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs:
-    net_arch: {pi: [256, 256], vf: [256, 256]}
-    activation_fn: tanh
-    log_std_init: -1.0   # σ ≈ 0.37 of full scale: full-scale random torques would spin the base and hit joint limits
-    ortho_init: true
-  # Behaviour cloning (--bc-demos): epochs over the demonstrations, minibatch size, Adam learning rate.
-  bc_epochs: 20
-  bc_batch_size: 256
-  bc_lr: 1.0e-3
+  # net_arch pi/vf [256, 256]; tanh; log_std_init −1: σ ≈ 0.37 of full scale (full-scale random torques would
+  # spin the base and hit joint limits).
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.Tanh,
+    log_std_init=-1.0, ortho_init=True)"
 
-# The defaults above were chosen for Case B (the path misses the GWS and crosses the current CWS).
-SpaceCapture-CaseB-v1: {}
+# The defaults above were chosen for Case B (the path misses the GWS and crosses the current CWS).  An env section
+# added here must be complete (n_timesteps included): rl_zoo3 does not merge it with "default".

@@ -1,10 +1,16 @@
-# SAC hyper-parameters for spacecapture (rl-baselines3-zoo format: top-level keys are env ids or "default";
-# "default" is read first, the env's own section over it, then `spacecapture train --set KEY=VALUE`).
-# Allowed keys and their checks: agents/train.py (validate_hyperparams).  Unknown keys are errors.
+# SAC hyper-parameters for spacecapture, in rl-baselines3-zoo's format, run as they are by
+#   python -m rl_zoo3.train --algo sac --env ID --gym-packages spacecapture_env --conf-file agents/hyperparams/sac.yml
+# and by `spacecapture train`, which reads them without eval (agents/hyperparam_schema.py; unknown keys are errors).
+# Top-level keys are env ids or "default": as in rl_zoo3 an env's own section, if any, replaces "default" whole
+# (no merging); `spacecapture train --set KEY=VALUE` applies last.  Strings that rl_zoo3 evaluates (policy_kwargs)
+# may hold literals, dict(...) and nn.Tanh / nn.ReLU / nn.ELU only.  Behaviour cloning settings are flags of
+# `spacecapture train` (--bc-epochs, --bc-batch-size, --bc-lr), not keys here: rl_zoo3 would pass them to SB3.
 #
 # The env (spacecapture_env/env.py): 20 Hz decisions, Case A/B/C episodes of 3000 steps (150 s) that usually
 # end by capture after 45–80 s (900–1600 steps); dense potential-based progress reward plus +10 on capture.
 default:
+  # The run length rl_zoo3 needs (-n overrides it); spacecapture train's default for --timesteps.
+  n_timesteps: !!float 1e5
   n_envs: 1
   policy: MlpPolicy
   # No target velocity in the observation: 4 stacked frames (0.15 s) give the position trend but a noisy
@@ -26,12 +32,7 @@ default:
   # small (the expert's mean is ≈ 0.006 per step: +10 over ~1600 steps on Case B), and α = 1 would make the
   # entropy bonus outweigh them by ~100× for the first ~10⁴ steps that the α tuning needs.
   ent_coef: auto_0.1
-  policy_kwargs:
-    net_arch: [256, 256]
-    activation_fn: relu
-  bc_epochs: 20
-  bc_batch_size: 256
-  bc_lr: 1.0e-3
+  policy_kwargs: "dict(net_arch=[256, 256], activation_fn=nn.ReLU)"
 
-# The defaults above were chosen for Case B (the path misses the GWS and crosses the current CWS).
-SpaceCapture-CaseB-v1: {}
+# The defaults above were chosen for Case B (the path misses the GWS and crosses the current CWS).  An env section
+# added here must be complete (n_timesteps included): rl_zoo3 does not merge it with "default".
