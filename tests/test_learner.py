@@ -152,3 +152,17 @@ def test_set_capture_test_is_validated():
         gym.make("SpaceCapture-v1", obs_mode="pixels")
     with pytest.raises(ValueError, match="capture_check"):
         gym.make("SpaceCapture-v1", capture_check="sometimes")
+
+
+def test_shipped_recipe_model_captures_under_the_strict_test():
+    """PPO from scratch (agents/pretrained/ppo-recipe-Paper-Learn.zip), loaded without unpickling anything."""
+    pytest.importorskip("stable_baselines3")
+    from pathlib import Path
+
+    from agents.evaluate import evaluate
+
+    model = Path(__file__).resolve().parents[1] / "agents" / "pretrained" / "ppo-recipe-Paper-Learn.zip"
+    report = evaluate(PAPER_LEARN, str(model), 2, seed=7, progress=False)
+    assert report["aggregate"]["success_rate"]["mean"] == 1.0  # 100/100 on evaluation block 0 (README)
+    for episode in report["per_episode"]:
+        assert episode["final_capture_error"] <= 0.01
