@@ -31,6 +31,25 @@ def pretrained_models() -> list[str]:
     return sorted(str(p) for p in PRETRAINED_DIR.glob("*.zip"))
 
 
+def is_learner_id(env_id: str) -> bool:
+    """A learner's id (``-Learn-v1``: 5 Hz rate commands, 19-entry observation)."""
+    return "-Learn-" in env_id
+
+
+def serves(policy: str, env_id: str) -> bool:
+    """Scripted policies serve every env; a model only envs of its own interface (learner's or not).
+
+    A model trained on a learner's id sees the 19-entry estimate observation at 5 Hz, one trained
+    on a benchmark id the 12 sensors at 20 Hz: the other interface is not an input it can take.
+    """
+    if not policy.endswith(".zip"):
+        return True
+    from .sb3_loading import read_sidecar
+
+    trained_on = read_sidecar(policy).get("env_id")
+    return not isinstance(trained_on, str) or is_learner_id(trained_on) == is_learner_id(env_id)
+
+
 def _one_thread() -> None:
     # Worker processes run side by side: torch's default of one thread per core would oversubscribe.
     try:
@@ -102,7 +121,7 @@ def run_benchmark(
     for env_id in envs:
         for policy in policies:
             validate_arguments(env_id, policy, episodes, seed, None)
-    pairs = [(env_id, policy, episodes, seed) for env_id in envs for policy in policies]
+    pairs = [(env_id, policy, episodes, seed) for env_id in envs for policy in policies if serves(policy, env_id)]
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             reports = list(pool.map(_run_pair, pairs))

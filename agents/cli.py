@@ -16,7 +16,6 @@ entry.  A run function gets the parsed arguments and the parser (for
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import signal
 import sys
@@ -24,52 +23,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from .arg_types import json_object, non_negative_int, positive_float, positive_int
+
 DEFAULT_ENV = "SpaceCapture-Paper-v1"
 DEFAULT_BENCHMARK_OUT = "runs/benchmark"  # untracked (runs/ is git-ignored): never over the shipped results/
 VIDEO_MAX_FRAMES = 300  # default cap on animation frames: the frame stride is chosen to stay under it
 VIDEO_SIZE = 400  # px, square frames of the animation
 EXIT_SIGNAL_BASE = 128  # shell convention: exit status 128 + signal number (130 for Ctrl-C, 143 for SIGTERM)
-
-
-# --------------------------------------------------------------------------- argument types
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 1, got {value}")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {value}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0.0:
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
-
-
-def _json_object(text: str) -> dict[str, Any]:
-    try:
-        value = json.loads(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"not valid JSON ({exc}): {text!r}") from None
-    if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"expected a JSON object like '{{\"time_limit_s\": 60}}', got {text!r}")
-    return value
 
 
 # --------------------------------------------------------------------------- evaluate
@@ -86,11 +46,11 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--env", default=DEFAULT_ENV, help="gymnasium env id (default: %(default)s)")
     parser.add_argument(
-        "--episodes", type=_positive_int, default=20, help=f"episodes, 1–{SEED_BLOCK} (default: %(default)s)"
+        "--episodes", type=positive_int, default=20, help=f"episodes, 1–{SEED_BLOCK} (default: %(default)s)"
     )
     parser.add_argument(
         "--seed",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=0,
         help=f"evaluation seed block: episode i uses env seed {EVALUATION_SEED_BASE} + {SEED_BLOCK}·SEED + i "
         "(default: %(default)s)",
@@ -104,17 +64,17 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         help="re-run episode 0 rendered and write it as FILE.gif or FILE.mp4 (MP4 needs imageio-ffmpeg)",
     )
     parser.add_argument(
-        "--video-fps", type=_positive_float, default=20.0, help="animation frame rate, frames/s (default: %(default)s)"
+        "--video-fps", type=positive_float, default=20.0, help="animation frame rate, frames/s (default: %(default)s)"
     )
     parser.add_argument(
         "--video-stride",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         help=f"keep every N-th decision as a frame (default: enough to stay under {VIDEO_MAX_FRAMES} frames)",
     )
     parser.add_argument(
         "--env-kwargs",
-        type=_json_object,
+        type=json_object,
         default=None,
         metavar="JSON",
         help="keyword arguments for gym.make as a JSON object, e.g. '{\"time_limit_s\": 60}' "
@@ -129,7 +89,7 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--torch-threads",
         metavar="T",
-        type=_positive_int,
+        type=positive_int,
         default=DEFAULT_EVAL_TORCH_THREADS,
         help="torch intra-op threads for a saved model (default: %(default)s; one small forward pass per decision "
         "gains nothing from more)",
@@ -140,72 +100,6 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         help="allow a model whose loading unpickles objects (an unknown algorithm or policy class, an old "
         "*_vecnormalize.pkl): unpickling can run code, so only for files you made or trust",
     )
-
-
-def _fmt(value: float | None, digits: int = 3, scale: float = 1.0) -> str:
-    if value is None:
-        return "–"
-    return f"{value * scale:.{digits}f}"
-
-
-def format_report(report: dict[str, Any]) -> str:
-    """Human-readable summary of an :func:`agents.evaluate.evaluate` report."""
-    agg = report["aggregate"]
-    seeds = report["seeds"]
-    lines = [
-        f"{report['policy']} on {report['env_id']}: {report['episodes']} episodes, "
-        f"env seeds {seeds[0]}–{seeds[-1]} (spacecapture {report['version']})",
-    ]
-    if report.get("env_kwargs"):
-        lines.append(f"env kwargs: {json.dumps(report['env_kwargs'])}")
-    rows = [
-        ("success rate", "success_rate", "%", 1, 100.0),
-        ("time to capture", "time_to_capture", "s", 2, 1.0),
-        ("final capture error", "final_capture_error", "mm", 1, 1000.0),
-        ("base attitude change", "base_attitude_change", "deg", 2, 1.0),
-        ("peak wheel momentum", "peak_wheel_momentum", "N·m·s", 3, 1.0),
-        ("peak wheel momentum", "peak_wheel_momentum_fraction", "% capacity", 1, 100.0),
-        ("joint effort", "joint_effort", "N²·m²·s", 3, 1.0),
-        ("dexterity at capture", "dexterity_at_capture", "%", 1, 100.0),
-        ("episode return", "episode_return", "", 3, 1.0),
-    ]
-    header = f"  {'metric':<22} {'unit':<11} {'mean':>10}   {'95 % CI':<23} {'n':>4}"
-    lines += ["", header, "  " + "-" * (len(header) - 2)]
-    for label, key, unit, digits, scale in rows:
-        stat = agg[key]
-        ci = "–"
-        if stat["n"]:
-            ci = f"[{_fmt(stat['ci_low'], digits, scale)}, {_fmt(stat['ci_high'], digits, scale)}]"
-        lines.append(f"  {label:<22} {unit:<11} {_fmt(stat['mean'], digits, scale):>10}   {ci:<23} {stat['n']:>4}")
-    reasons = ", ".join(f"{name} {count}" for name, count in agg["termination_reasons"].items())
-    lines += ["", f"termination: {reasons}"]
-    cases = ", ".join(
-        f"{case} {row['successes']}/{row['episodes']} ({100.0 * row['success_rate']:.0f} %)"
-        for case, row in agg["per_case"].items()
-    )
-    lines.append(f"success per case: {cases}")
-    plan = report["per_episode"][0].get("plan")
-    if plan:
-        lines.append("")
-        lines.append(format_plan(plan))
-    return "\n".join(lines)
-
-
-def format_plan(plan: dict[str, Any]) -> str:
-    """One line of a scripted policy's final plan (angles in deg, point in m)."""
-    attitude = plan.get("rendezvous_attitude")
-    config = plan.get("capture_configuration")
-    point = plan.get("capture_point")
-    parts = [f"case {plan.get('case', '?')}"]
-    parts.append("rendezvous attitude " + ("–" if attitude is None else f"{math.degrees(attitude):.2f}°"))
-    parts.append(
-        "capture configuration "
-        + ("–" if config is None else "[" + ", ".join(f"{math.degrees(a):.2f}°" for a in config) + "]")
-    )
-    parts.append("capture point " + ("–" if point is None else "(" + ", ".join(f"{p:.3f}" for p in point) + ") m"))
-    if plan.get("dexterity") is not None:
-        parts.append(f"dexterity {100.0 * plan['dexterity']:.1f} %")
-    return "plan of episode 0 at its end: " + ", ".join(parts)
 
 
 def _frame_stride(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any] | None) -> int:
@@ -224,6 +118,7 @@ def _frame_stride(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, A
 
 def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``spacecapture evaluate``: evaluate, print the report, optionally write JSON, figures and an animation."""
+    from .eval_report import format_report, report_json
     from .evaluate import evaluate, make_env, record_episode, validate_arguments
     from .run_checks import check_output_dir, check_output_file, check_video_path, set_torch_threads
 
@@ -263,7 +158,7 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
     if args.json is not None:
         from spacecapture_env.io import atomic_write_text
 
-        atomic_write_text(args.json, json.dumps(report, indent=2, allow_nan=False) + "\n")
+        atomic_write_text(args.json, report_json(report))
         print(f"\nwrote {args.json}")
 
     if args.plot is not None or args.video is not None:
@@ -309,19 +204,19 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``spacecapture benchmark``."""
     from .benchmark import DEFAULT_ENVS, DEFAULT_POLICIES
 
-    parser.add_argument("--episodes", type=_positive_int, default=100, help="episodes per (policy, env) (default: 100)")
+    parser.add_argument("--episodes", type=positive_int, default=100, help="episodes per (policy, env) (default: 100)")
     parser.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES), help="scripted policies or model zips")
     parser.add_argument("--no-pretrained", action="store_true", help="leave out the shipped learned models")
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), help="env ids (default: the four case envs)")
-    parser.add_argument("--seed", type=_non_negative_int, default=0, help="evaluation seed block (default: 0)")
-    parser.add_argument("--jobs", type=_positive_int, default=2, help="worker processes (default: 2)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed block (default: 0)")
+    parser.add_argument("--jobs", type=positive_int, default=2, help="worker processes (default: 2)")
     parser.add_argument(
         "--out",
         default=DEFAULT_BENCHMARK_OUT,
         help="output folder (default: %(default)s, untracked; the README's tables come from results/)",
     )
     parser.add_argument("--runs", default=None, help="also score every finished training run under this folder")
-    parser.add_argument("--learned-episodes", type=_positive_int, default=20, help="episodes per run (default: 20)")
+    parser.add_argument("--learned-episodes", type=positive_int, default=20, help="episodes per run (default: 20)")
     parser.add_argument("--ship", default=None, help="copy the best run per (algo, env) here (e.g. agents/pretrained)")
     parser.add_argument("--no-scripted", action="store_true", help="with --runs: skip the scripted-policy table")
 
@@ -360,15 +255,15 @@ def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentPar
 
 # --------------------------------------------------------------------------- train
 def add_train_arguments(parser: argparse.ArgumentParser) -> None:
-    """Options of ``spacecapture train`` (defined in :mod:`agents.train`)."""
-    from .train import add_train_arguments as add
+    """Options of ``spacecapture train`` (defined in :mod:`agents.train_cli`)."""
+    from .train_cli import add_train_arguments as add
 
     add(parser)
 
 
 def run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``spacecapture train``: train PPO, SAC or TD3 into a run directory, or ``--resume`` one."""
-    from .train import run_train_command
+    from .train_cli import run_train_command
 
     return run_train_command(args, parser)
 

@@ -92,7 +92,7 @@ def _check_frame_stack(data: dict[str, Any], env: gym.Env, frame_stack: int) -> 
 
 def _spaces_env(meta: dict[str, Any]) -> gym.Env:
     """An env for the spaces when the caller gave none: the sidecar's env id, else any SpaceCapture id."""
-    from .evaluate import make_env, spacecapture_env_ids
+    from .eval_env import make_env, spacecapture_env_ids
 
     ids = spacecapture_env_ids()
     env_id = meta.get("env_id") if meta.get("env_id") in ids else ids[0]
@@ -127,14 +127,14 @@ def _normalization(path: Path, meta: dict[str, Any], trust_pickle: bool) -> dict
 
 
 def load_sb3_policy(model_path: str | Path, env: gym.Env | None = None, trust_pickle: bool = False) -> Any:
-    """Load ``<model>.zip`` and its sidecars as an :class:`agents.evaluate.SB3Policy`.
+    """Load ``<model>.zip`` and its sidecars as an :class:`agents.sb3_policy.SB3Policy`.
 
     Nothing in the files is unpickled unless ``trust_pickle`` (see
     :mod:`agents.safe_load`); a refusal is a ``ValueError`` saying so.  With
     ``env`` given, the model's observation and action spaces are checked
     against it (observation size × frame_stack).
     """
-    from .evaluate import SB3Policy
+    from .sb3_policy import SB3Policy
 
     path = Path(model_path)
     if not path.is_file():

@@ -171,7 +171,6 @@ class CapturePolicy(Policy):
         self._planned_attitude: float | None = None
         self.replans = 0
         self.terminal = False
-        self.joint_space_steps = 0
         self._attitude_error: float | None = None
         self._rates_prev = np.zeros(2)
         self._arm_momentum_prev = 0.0
@@ -250,7 +249,6 @@ class CapturePolicy(Policy):
             # (its inverse kinematics wraps through ±180°): move in joint space toward Θ_bst instead —
             # the straight joint path between two in-limit configurations stays within the limits.
             rates = gain * (config - r.joint_angles) / t_left
-            self.joint_space_steps += 1
         rates = planning.limit_joint_rates(rates, self.rate_max, h_theta, self.momentum_max)
         rates = self.limit_arm_momentum_change(rates, h_theta)
         return self.control(r, mass, omega0_d, rates, hold=False)

@@ -170,13 +170,3 @@ def from_mapping(cls: type[T], mapping: Mapping[str, Any] | T | None, owner: str
     reject_unknown_keys(owner, mapping, names)
     kwargs = {f.name: mapping[f.name] for f in dataclasses.fields(cls) if f.name in mapping}
     return cls(**kwargs)  # __post_init__ -> validate_fields checks shapes and ranges and normalizes
-
-
-def describe(cls: type) -> str:
-    """One line per field: name, default, unit, range — used to keep docs in sync with defaults."""
-    lines = []
-    for f in dataclasses.fields(cls):
-        lo, hi = f.metadata.get("lo"), f.metadata.get("hi")
-        rng = "" if lo is None and hi is None else f" in [{lo}, {hi}]"
-        lines.append(f"{f.name} = {f.default!r} {f.metadata.get('unit', '')}{rng} — {f.metadata.get('doc', '')}")
-    return "\n".join(lines)

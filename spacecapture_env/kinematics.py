@@ -19,7 +19,6 @@ import numpy as np
 
 from .params import RobotParams
 
-CASES = ("A", "B", "C", "D")
 CASE_DESCRIPTIONS = {
     "A": "path crosses the guaranteed workspace (GWS)",
     "B": "path misses the GWS but crosses the current attitude's constrained workspace (CWS)",

@@ -89,26 +89,6 @@ class Scenario:
     joint_rates: tuple[float, float] = (0.0, 0.0)
     label: str = "custom"
 
-    def as_dict(self) -> dict[str, Any]:
-        """Back to the plain-dict form (degrees), e.g. to save with results."""
-        kind = "line" if self.target.turn_rate == 0.0 else "arc"
-        target = {
-            "kind": kind,
-            "start": [float(v) for v in self.target.position],
-            "velocity": [float(v) for v in self.target.velocity],
-        }
-        if kind == "arc":
-            target["turn_rate_deg_s"] = math.degrees(self.target.turn_rate)
-        if self.target.accel_std:
-            target["accel_std_m_s2"] = self.target.accel_std
-        return {
-            "base_attitude_deg": math.degrees(self.base_attitude),
-            "joint_angles_deg": [math.degrees(v) for v in self.joint_angles],
-            "base_rate_deg_s": math.degrees(self.base_rate),
-            "joint_rates_deg_s": [math.degrees(v) for v in self.joint_rates],
-            "target": target,
-        }
-
 
 def _pair(owner: str, name: str, value: Any, lo: float, hi: float, unit: str) -> tuple[float, float]:
     return check_range(owner, name, value, lo, hi, unit, length=2)

@@ -183,6 +183,51 @@ def test_summarize_and_bootstrap():
     assert bootstrap_ci([3.0]) == (3.0, 3.0)
 
 
+def test_run_episode_observers_see_the_reset_and_every_step():
+    from agents.rollout import EpisodeObserver
+
+    class Counter(EpisodeObserver):
+        def __init__(self):
+            self.resets, self.steps, self.done = 0, [], []
+
+        def on_reset(self, obs, info):
+            self.resets += 1
+
+        def on_step(self, step, action, obs, reward, info, done):
+            self.steps.append(step)
+            self.done.append(done)
+
+    env = make_env(ENV_ID, SHORT)
+    policy = load_policy("cpc", env)
+    counter = Counter()
+    watched = run_episode(env, policy, 1_000_000, observers=[counter])
+    plain = run_episode(env, policy, 1_000_000)
+    env.close()
+    assert counter.resets == 1 and counter.steps == list(range(1, watched.steps + 1))
+    assert counter.done == [False] * (watched.steps - 1) + [True]
+    assert watched.metrics() == plain.metrics()  # an observer does not change the episode
+
+
+def test_episode_metrics_are_declared_once():
+    import dataclasses
+
+    from agents.eval_stats import AGGREGATED_METRICS, METRICS
+    from agents.rollout import EpisodeResult
+
+    fields = {f.name for f in dataclasses.fields(EpisodeResult)} - {"record", "frames"}
+    assert fields == {m.key for m in METRICS} == set(METRIC_UNITS)
+    assert all(key in METRIC_UNITS for _, key, _ in AGGREGATED_METRICS)
+
+
+def test_train_does_not_import_the_cli():
+    import subprocess
+    import sys
+
+    code = "import sys, agents.train, agents.train_cli; print('agents.cli' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+
+
 def test_run_episode_record():
     env = make_env(ENV_ID, SHORT)
     policy = load_policy("cpc", env)

@@ -144,7 +144,7 @@ def test_torch_threads_are_set_for_evaluation(capsys):
 
 # --------------------------------------------------------------------------- (d) install hints
 def test_install_hints_name_commands_that_work(monkeypatch, capsys, tmp_path):
-    import agents.train as train_module
+    import agents.train_cli as train_module
 
     assert 'pip install -e ".[train]"' in TRAIN_INSTALL_HINT and "spacecapture[" not in TRAIN_INSTALL_HINT
     assert "CPU" in TRAIN_INSTALL_HINT and "://" not in TRAIN_INSTALL_HINT  # described in words, no index address

@@ -60,7 +60,7 @@ def finished(tmp_path_factory):
 
 # --------------------------------------------------------------------------- stranded folders
 def test_a_run_that_failed_before_its_first_checkpoint_restarts(tmp_path, monkeypatch, capsys):
-    import agents.train as train_module
+    import agents.training_session as train_module  # where the session looks make_training_env up
 
     run_dir = tmp_path / "stranded"
 
