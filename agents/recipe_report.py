@@ -139,7 +139,7 @@ def _plot(runs: list[Path], selections: list[list[dict[str, float]]], expert_rat
     ax.axhline(100 * expert_rate, color="k", linestyle="--", label="cpc (expert), 100 evaluation episodes")
     ax.set_xlabel("environment steps (5 Hz decisions)")
     ax.set_ylabel("strict success, selection evaluation (%)")
-    ax.set_title("PPO from scratch with the tolerance curriculum (5 deterministic episodes per point)")
+    ax.set_title("PPO from scratch, tolerance curriculum: strict selection evaluations (5 episodes each)", fontsize=9)
     ax.legend(fontsize=8)
     buffer = io.BytesIO()
     fig.tight_layout()
