@@ -395,8 +395,10 @@ class SpaceCaptureEnv(gym.Env):
         self.world.set_target((x0, y0), velocity)
         self._substep_target_velocity = velocity
         t_start = self._steps * self.decision_period
-        gate = self.task.capture_tolerance + SUBSTEP_GATE_SPEED_M_S * self.decision_period
-        if self.capture_check == "substep" and self._distance <= gate:
+        # The gate is read only in sub-step mode: the benchmark ids' hot path pays nothing for it.
+        if self.capture_check == "substep" and (
+            self._distance <= self.task.capture_tolerance + SUBSTEP_GATE_SPEED_M_S * self.decision_period
+        ):
             elapsed = self.world.step(self.decision_period, self._substep_event)
         else:
             elapsed = self.world.step(self.decision_period)
