@@ -21,9 +21,13 @@ rebuild is refused.  Each ``.pth`` is first loaded here with
 bytes SB3 loads afterwards hold nothing else, whatever SB3 version is
 installed.  ``trust_pickle=True`` restores SB3's plain ``load``.
 
-Replay buffers (SAC/TD3 ``--resume``) are written as ``.npz`` of their arrays
-(:func:`replay_buffer_bytes`) and read with ``allow_pickle=False``; SB3's own
-pickled ``.pkl`` buffers need ``trust_pickle``.
+The algorithms, their classes and the policy classes rebuilt by name are
+:mod:`agents.algorithms`' (Stable-Baselines3's, and sb3-contrib's TQC and
+RecurrentPPO, whose zips have the same layout).
+
+Replay buffers (off-policy ``--resume``: SAC, TD3, TQC) are written as ``.npz``
+of their arrays (:func:`replay_buffer_bytes`) and read with
+``allow_pickle=False``; SB3's own pickled ``.pkl`` buffers need ``trust_pickle``.
 """
 
 from __future__ import annotations
@@ -41,20 +45,31 @@ from typing import Any
 
 import numpy as np
 
+from .algorithms import ALGORITHM_NAMES, ALGORITHMS, SB3, algorithm, algorithm_class, algorithm_of_policy_module
+
 MAX_ARCHIVE_BYTES = 1 << 30  # uncompressed size of a model zip: our largest (SAC 256×256) is under 4 MB
 MAX_DATA_BYTES = 16 << 20  # the zip's ``data`` JSON (a few kB, most of it the pickles' readable copies)
 MAX_LAYER_WIDTH = 4096  # units per hidden layer, here and in the hyper-parameter schema
 MAX_LAYERS = 16  # hidden layers per network
 MAX_ROLLOUT_STEPS = 1 << 22  # n_steps × n_envs of a PPO/A2C rollout buffer (4 M transitions)
 MAX_BUFFER_SIZE = 10_000_000  # replay buffer transitions
+MAX_CRITICS = 16  # Q-networks of SAC/TD3/TQC, here and in the hyper-parameter schema
+MAX_QUANTILES = MAX_LAYER_WIDTH  # quantiles per TQC critic: the width of its output layer
 TRUST_HINT = "pass --trust-pickle (trust_pickle=True) only if you trust where the file came from"
-ALGORITHMS = ("ppo", "sac", "td3", "a2c", "ddpg")
 ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "Identity")
 # policy_kwargs keys whose values are plain JSON in every SB3 MlpPolicy; anything else needs the pickle.
 PLAIN_POLICY_KWARGS = (
     "net_arch", "log_std_init", "ortho_init", "use_sde", "full_std", "use_expln", "squash_output",
     "n_critics", "share_features_extractor", "normalize_images", "clip_mean",
+    "n_quantiles", "lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm",  # TQC, RecurrentPPO
 )  # fmt: skip
+# policy_kwargs that size networks at load time: (upper bound, what it counts), checked before any allocation.
+SIZED_POLICY_KWARGS = {
+    "n_critics": (MAX_CRITICS, "critics"),
+    "n_quantiles": (MAX_QUANTILES, "quantiles per critic"),
+    "lstm_hidden_size": (MAX_LAYER_WIDTH, "LSTM units"),
+    "n_lstm_layers": (MAX_LAYERS, "LSTM layers"),
+}
 # Serialized fields set to None: SB3 recreates them (a reset of the env, fresh deques, the default buffer class).
 RECREATED_FIELDS = ("_last_obs", "_last_episode_starts", "_last_original_obs", "ep_info_buffer", "ep_success_buffer")
 DEFAULT_BUFFER_CLASSES = {"rollout_buffer_class": "RolloutBuffer", "replay_buffer_class": "ReplayBuffer"}
@@ -68,14 +83,19 @@ class PickleRefusedError(ValueError):
 
 
 def sb3_classes() -> dict[str, Any]:
-    """{algorithm name: SB3 class}; ``ValueError`` without stable-baselines3."""
-    try:
-        import stable_baselines3 as sb3
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        from .run_checks import TRAIN_INSTALL_HINT
+    """{algorithm name: class} of the installed libraries; ``ValueError`` without stable-baselines3.
 
-        raise ValueError(f"loading a model .zip needs stable-baselines3: {TRAIN_INSTALL_HINT}") from exc
-    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3, "a2c": sb3.A2C, "ddpg": sb3.DDPG}
+    sb3-contrib's algorithms are included when it is installed; loading one
+    without it is :func:`~agents.algorithms.algorithm_class`'s error.
+    """
+    classes = {}
+    for name in ALGORITHM_NAMES:
+        try:
+            classes[name] = algorithm_class(name)
+        except ValueError:
+            if ALGORITHMS[name].package == SB3:
+                raise
+    return classes
 
 
 def _damaged(path: Path, reason: str) -> ValueError:
@@ -152,12 +172,7 @@ def _readable(data: Mapping[str, Any], key: str) -> dict[str, Any]:
 def guess_algo(data: Mapping[str, Any]) -> str | None:
     """The algorithm from the policy class's module name in ``data`` (None if unknown); nothing unpickled."""
     module = str(_readable(data, "policy_class").get("__module__", ""))
-    for algo in ("sac", "td3"):
-        if f".{algo}." in module:
-            return algo
-    if module.endswith("common.policies"):
-        return "ppo" if "clip_range" in data else "a2c"
-    return None
+    return algorithm_of_policy_module(module, data)
 
 
 # --------------------------------------------------------------------------- rebuilding the serialized fields
@@ -166,15 +181,18 @@ def _class_name(readable: Mapping[str, Any]) -> str | None:
     return match.group(1) if match else None
 
 
-def _policy_class(cls: Any, data: Mapping[str, Any]) -> Any:
-    expected = cls.policy_aliases["MlpPolicy"]
+def _policy_class(cls: Any, data: Mapping[str, Any], policies: tuple[str, ...]) -> Any:
+    """The class of one of the policy aliases ``policies`` of ``cls`` that ``data`` names, else refused."""
     readable = _readable(data, "policy_class")
-    if readable.get("__module__") != expected.__module__ or _class_name(readable) != expected.__name__:
-        raise PickleRefusedError(
-            f"the policy class is {readable.get('__module__')}.{_class_name(readable)}, not {cls.__name__}'s "
-            f"MlpPolicy ({expected.__module__}.{expected.__name__}): loading it needs unpickling"
-        )
-    return expected
+    for alias in policies:
+        expected = cls.policy_aliases[alias]
+        if readable.get("__module__") == expected.__module__ and _class_name(readable) == expected.__name__:
+            return expected
+    allowed = ", ".join(f"{a} ({cls.policy_aliases[a].__module__}.{cls.policy_aliases[a].__name__})" for a in policies)
+    raise PickleRefusedError(
+        f"the policy class is {readable.get('__module__')}.{_class_name(readable)}, not {cls.__name__}'s "
+        f"{allowed}: loading it needs unpickling"
+    )
 
 
 def _check_net_arch(value: Any) -> None:
@@ -210,6 +228,10 @@ def _policy_kwargs(data: Mapping[str, Any]) -> dict[str, Any]:
             raise PickleRefusedError(f"policy_kwargs.{key} ({str(item)[:100]}) can only be restored by unpickling")
     if "net_arch" in out:
         _check_net_arch(out["net_arch"])
+    for key, (high, what) in SIZED_POLICY_KWARGS.items():
+        value = out.get(key, 1)
+        if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= high:
+            raise ValueError(f"policy_kwargs.{key} ({what}) must be an int in [1, {high}], got {str(value)[:50]}")
     return out
 
 
@@ -277,17 +299,19 @@ def replacements(
     observation_space: Any,
     action_space: Any,
     training: Mapping[str, Any] | None = None,
+    policies: tuple[str, ...] = ("MlpPolicy",),
 ) -> dict[str, Any]:
     """``custom_objects`` for SB3's ``load``: a replacement for every serialized field of ``data``.
 
     ``training`` holds the run's own SB3 keyword values (learning_rate,
     clip_range, train_freq, action_noise, ...), used before anything read
-    from the file.  ``PickleRefusedError`` names a field that cannot be rebuilt.
+    from the file; ``policies`` are the policy aliases of ``cls`` accepted.
+    ``PickleRefusedError`` names a field that cannot be rebuilt.
     """
     training = dict(training or {})
     _check_sizes(data)
     out: dict[str, Any] = {
-        "policy_class": _policy_class(cls, data),
+        "policy_class": _policy_class(cls, data, policies),
         "observation_space": observation_space,
         "action_space": action_space,
         "policy_kwargs": _policy_kwargs(data),
@@ -317,6 +341,10 @@ def replacements(
             out[key] = 1  # only used by learn(); an evaluation never trains (a resume passes its own)
         elif key == "action_noise":
             out[key] = None  # exploration noise of learn() only (a resume passes its own)
+        elif key == "target_entropy":
+            # TQC keeps the numpy value it computed from "auto" (a number given is stored as a plain float):
+            # "auto" means −dim(action), rebuilt here (TQC's own "auto" needs an env, which an evaluation lacks).
+            out[key] = -float(np.prod(action_space.shape))
         else:
             refused.append(key)
     if refused:
@@ -348,16 +376,14 @@ def load_sb3_model(
     Raises ``ValueError`` for a damaged file, a mismatch with the spaces, or
     (``PickleRefusedError``) anything that would need unpickling.
     """
-    classes = sb3_classes()
-    if algo not in classes:
-        raise ValueError(f"algo must be one of {list(ALGORITHMS)}, got {algo!r}")
-    cls = classes[algo]
+    spec = algorithm(algo)
+    cls = algorithm_class(algo)
     path = Path(path)
     data = read_model_data(path)
     custom: dict[str, Any] | None = None
     if not trust_pickle:
         try:
-            custom = replacements(cls, data, observation_space, action_space, training)
+            custom = replacements(cls, data, observation_space, action_space, training, spec.policies)
         except PickleRefusedError as exc:
             raise PickleRefusedError(f"model {str(path)!r}: {exc}; refused, {TRUST_HINT}") from None
         except ValueError as exc:
@@ -432,8 +458,10 @@ def load_replay_buffer(model: Any, path: str | os.PathLike, trust_pickle: bool =
 
 
 __all__ = [
+    "MAX_CRITICS",
     "MAX_LAYERS",
     "MAX_LAYER_WIDTH",
+    "MAX_QUANTILES",
     "PickleRefusedError",
     "check_tensor_entries",
     "guess_algo",

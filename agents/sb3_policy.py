@@ -131,7 +131,13 @@ class SB3Policy:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        """SB3's ``predict`` on the prepared observation: (action, recurrent state)."""
+        """SB3's ``predict`` on the prepared observation: (action, recurrent state).
+
+        A recurrent model (``ppo_lstm``, RecurrentPPO) needs the ``state`` this
+        returned at the previous decision, and ``episode_start`` true at an
+        episode's first decision, which resets its LSTM state (as
+        :func:`agents.rollout.play_episode` passes them); other models ignore both.
+        """
         obs = self.prepare(observation, episode_start)
         action, state = self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
         return np.asarray(action), state

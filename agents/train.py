@@ -1,6 +1,6 @@
-"""``spacecapture train``: PPO, SAC or TD3 (Stable-Baselines3) on a SpaceCapture env, with runs that survive a kill.
+"""``spacecapture train``: PPO, SAC, TD3, TQC or RecurrentPPO on a SpaceCapture env, with runs that survive a kill.
 
-    spacecapture train --algo {ppo,sac,td3} --env SpaceCapture-CaseB-v1 [--timesteps N] --seed S
+    spacecapture train --algo {ppo,sac,td3,tqc,ppo_lstm} --env SpaceCapture-CaseB-v1 [--timesteps N] --seed S
         [--n-envs K] [--hyperparams FILE] [--set KEY=VALUE ...] [--run-dir DIR] [--resume RUN_DIR]
         [--eval-every STEPS] [--eval-episodes E] [--eval-seed B] [--checkpoint-every STEPS]
         [--bc-demos [EPISODES]] [--bc-epochs N] [--bc-batch-size B] [--bc-lr LR] [--vec {dummy,subproc}]
@@ -17,6 +17,15 @@ ranges are ``ValueError`` naming the key.  ``--timesteps`` defaults to the
 file's ``n_timesteps``.  Behaviour cloning settings are flags
 (``--bc-epochs``, ``--bc-batch-size``, ``--bc-lr``), stored as ``bc`` in
 ``config.yml``; rl_zoo3 would pass file keys to the SB3 constructor.
+
+Algorithms
+----------
+rl_zoo3's names, from :mod:`agents.algorithms`: ``ppo``, ``sac``, ``td3``
+(Stable-Baselines3) and, from sb3-contrib, ``tqc`` (TQC: SAC with quantile
+critics; its replay buffer is checkpointed like SAC's) and ``ppo_lstm``
+(RecurrentPPO, ``MlpLstmPolicy``: the evaluator carries its LSTM state
+through an episode and resets it at each episode start).  Behaviour cloning
+(``--bc-demos``) knows the actors of PPO, SAC and TD3 only.
 
 Environments
 ------------
@@ -44,7 +53,7 @@ Run directory (default ``runs/<algo>-<env short name>-s<seed>-<YYYYmmdd-HHMMSS>`
         step_<N>.zip           model after N env steps ...
         step_<N>.json          ... its evaluator sidecar (algo, frame_stack, ...)
         step_<N>_vecnormalize.json   normalization statistics, plain JSON (agents.normalization)
-        step_<N>_replay_buffer.npz   (SAC/TD3; arrays, no pickle; only the latest is kept)
+        step_<N>_replay_buffer.npz   (SAC/TD3/TQC; arrays, no pickle; only the latest is kept)
         latest.json            pointer to the newest complete checkpoint, written last
     eval_log.csv, eval_log.json    periodic deterministic evaluations on fixed evaluation seeds
     model.zip, model.json, model_vecnormalize.json   the final model: ``spacecapture evaluate --policy RUN/model.zip``
@@ -62,9 +71,9 @@ failed early) is started over by ``train`` or ``--resume``.
 Evaluation during training
 --------------------------
 Every ``--eval-every`` steps (default 10 % of the run, and then only once the
-policy has been updated: after PPO's first rollout or SAC/TD3's
-``learning_starts``, with no evaluation at step 0 unless behaviour cloning
-trained the policy; 0: never) the
+policy has been updated: after the first rollout of PPO / RecurrentPPO or
+the ``learning_starts`` of SAC / TD3 / TQC, with no evaluation at step 0
+unless behaviour cloning trained the policy; 0: never) the
 in-memory model is wrapped in the evaluator's :class:`~agents.evaluate.SB3Policy`
 with a *copy* of the current normalization statistics and run through
 :func:`agents.evaluate.run_episode` / :func:`agents.evaluate.summarize` on the
@@ -77,7 +86,7 @@ the reported test episodes.
 Resuming
 --------
 ``--resume RUN_DIR`` takes every setting from ``RUN_DIR/config.yml``, loads
-the newest *sound* checkpoint's model, statistics and (SAC/TD3) replay buffer
+the newest *sound* checkpoint's model, statistics and (off-policy) replay buffer
 (a damaged one is skipped with a warning naming it), without unpickling
 anything (:mod:`agents.safe_load`; ``--trust-pickle`` for old runs), and
 continues with ``reset_num_timesteps=False`` to the original total.  Rows of
@@ -110,19 +119,20 @@ from typing import Any
 
 from spacecapture_env.io import atomic_write_text
 
+from .algorithms import ALGORITHMS, BEHAVIOUR_CLONING
 from .eval_seeds import SEED_BLOCK
 from .exit_cleanup import sweep_temp_files
+from .hyperparam_checks import is_int as _is_int
 from .hyperparam_schema import (
     ALGOS,
-    RUN_DEFAULTS,
-    _check_algo,
-    _is_int,
     apply_overrides,
+    check_algo,
     default_hyperparams_path,
     first_update_step,
     load_hyperparams,
     model_kwargs,
     parse_overrides,
+    run_defaults,
     validate_hyperparams,
 )
 from .run_folder import (
@@ -202,7 +212,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
     """
     from .evaluate import make_env, validate_arguments
 
-    _check_algo(options.algo)
+    check_algo(options.algo)
     if options.timesteps is not None and (not _is_int(options.timesteps) or options.timesteps < 1):
         raise ValueError(f"--timesteps must be an int ≥ 1, got {options.timesteps!r}")
     validate_arguments(options.env_id, "zero", 1, 0, options.env_kwargs)
@@ -213,7 +223,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
     if options.n_envs is not None:
         overrides["n_envs"] = options.n_envs
     params = apply_overrides(params, overrides, options.algo)
-    resolved = {**RUN_DEFAULTS, **params}
+    resolved = {**run_defaults(options.algo), **params}
     timesteps = options.timesteps if options.timesteps is not None else resolved.get("n_timesteps")
     if timesteps is None:
         raise ValueError(f"--timesteps is required: {path.name} sets no n_timesteps for {options.env_id}")
@@ -221,6 +231,11 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
     n_envs = resolved["n_envs"]
     check_training_seed(options.seed, n_envs)
     if options.bc_demos:
+        if options.algo not in BEHAVIOUR_CLONING:
+            raise ValueError(
+                f"--bc-demos: behaviour cloning (agents.bc) fits the actor of {', '.join(BEHAVIOUR_CLONING)}, not "
+                f"{ALGORITHMS[options.algo].class_name} ({options.algo})"
+            )
         from .bc import demonstration_seeds
 
         demonstration_seeds(options.bc_demos, options.seed)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from .eval_seeds import EVALUATION_SEED_BASE
-from .hyperparam_schema import _is_int
+from .hyperparam_checks import is_int as _is_int
 from .run_metadata import _now
 
 VEC_KINDS = ("dummy", "subproc")

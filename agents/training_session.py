@@ -23,7 +23,8 @@ import numpy as np
 
 from spacecapture_env.io import atomic_write_bytes, atomic_write_text
 
-from .hyperparam_schema import OFF_POLICY, _algo_class, model_kwargs, normalize_kwargs
+from .algorithms import OFF_POLICY, algorithm_class
+from .hyperparam_schema import model_kwargs, normalize_kwargs
 from .run_folder import read_latest_checkpoint
 from .run_metadata import _json_text, _now, env_short_name, write_model
 from .training_env import EVAL_LOG_COLUMNS, eval_row, evaluate_model, make_training_env, resume_seed
@@ -78,7 +79,7 @@ class Run:
             atomic_write_bytes(self.checkpoints / replay, replay_buffer_bytes(model.replay_buffer))
         pointer = {"timesteps": steps, **names, "replay_buffer": replay, "time": _now()}
         atomic_write_text(self.checkpoints / "latest.json", _json_text(pointer))
-        # Only the latest replay buffer is kept (SAC/TD3 buffers reach ~100 MB); models are small and all kept.
+        # Only the latest replay buffer is kept (SAC/TD3/TQC buffers reach ~100 MB); models are small and all kept.
         for old in self.checkpoints.glob("step_*_replay_buffer.*"):
             if old.name != replay:
                 old.unlink(missing_ok=True)
@@ -379,7 +380,7 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
         run.env_id, run.env_kwargs, hp["n_envs"], seed, run.frame_stack, norm, config["vec"]
     )
     try:
-        cls = _algo_class(run.algo)
+        cls = algorithm_class(run.algo)
         tb = _tensorboard_dir(run.dir)
         if fresh:
             kwargs = model_kwargs(hp, run.algo, int(np.prod(venv.action_space.shape)))

@@ -6,6 +6,7 @@ Every training here is a few hundred steps on 5 s episodes of the paper scenario
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import shutil
@@ -21,6 +22,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("yaml")
 
+from agents.algorithms import ALGORITHMS, BEHAVIOUR_CLONING, OFF_POLICY, algorithm_class
 from agents.bc import collect_demonstrations, demonstration_seeds, pretrain
 from agents.cli import main
 from agents.evaluate import EVALUATION_SEED_BASE, evaluate, load_policy, make_env
@@ -46,7 +48,12 @@ TINY = {
     "ppo": ["n_steps=64", "batch_size=32", "n_epochs=1", "policy_kwargs.net_arch=[32,32]"],
     "sac": ["learning_starts=64", "batch_size=32", "buffer_size=2000", "policy_kwargs.net_arch=[32,32]"],
     "td3": ["learning_starts=64", "batch_size=32", "buffer_size=2000", "policy_kwargs.net_arch=[32,32]"],
-}
+    "tqc": ["learning_starts=64", "batch_size=32", "buffer_size=2000", "policy_kwargs.net_arch=[32,32]",
+            "policy_kwargs.n_quantiles=5", "top_quantiles_to_drop_per_net=1"],
+    "ppo_lstm": ["n_steps=64", "batch_size=32", "n_epochs=1", "policy_kwargs.net_arch=[32,32]",
+                 "policy_kwargs.lstm_hidden_size=16"],
+}  # fmt: skip
+CONTRIB = tuple(algo for algo in ALGOS if ALGORITHMS[algo].package == "sb3_contrib")  # tqc, ppo_lstm
 RUN_FILES = ("config.yml", "command.txt", "meta.json", "eval_log.csv", "eval_log.json", "model.zip", "model.json")
 
 
@@ -74,21 +81,24 @@ def runs(tmp_path_factory):
 @pytest.mark.parametrize("algo", ALGOS)
 def test_smoke_run_writes_the_run_directory(runs, algo):
     run_dir = runs[algo]
+    defaults = load_hyperparams(default_hyperparams_path(algo), algo, ENV_ID)
     for name in RUN_FILES:
         assert (run_dir / name).is_file(), name
-    assert (run_dir / "model_vecnormalize.json").is_file()  # the defaults normalize observations
+    # The defaults normalize observations, but for TQC (rl_zoo3 cannot stack normalized frames off-policy).
+    assert (run_dir / "model_vecnormalize.json").is_file() == (defaults["normalize"] is not False) == (algo != "tqc")
     assert not list(run_dir.rglob("*.pkl"))  # nothing a run writes is a pickle
     assert any((run_dir / "tb").rglob("events.out.tfevents.*"))
     sidecar = json.loads((run_dir / "model.json").read_text())
-    assert sidecar["algo"] == algo and sidecar["frame_stack"] == 4 and sidecar["env_id"] == ENV_ID
+    assert sidecar["algo"] == algo and sidecar["env_id"] == ENV_ID
+    assert sidecar["frame_stack"] == defaults.get("frame_stack", 1) == (1 if ALGORITHMS[algo].recurrent else 4)
     assert sidecar["timesteps"] >= 256 and sidecar["seed"] == 0 and sidecar["command"][:2] == ["spacecapture", "train"]
 
     pointer = read_latest_checkpoint(run_dir)
     assert pointer["timesteps"] == sidecar["timesteps"]
     steps = sorted(int(p.stem.split("_")[1]) for p in (run_dir / "checkpoints").glob("step_*.zip"))
     assert steps[0] == 0 and 128 in steps and steps[-1] == pointer["timesteps"]
-    assert (pointer["replay_buffer"] is not None) == (algo != "ppo")
-    assert len(list((run_dir / "checkpoints").glob("*_replay_buffer.npz"))) == (0 if algo == "ppo" else 1)
+    assert (pointer["replay_buffer"] is not None) == (algo in OFF_POLICY)
+    assert len(list((run_dir / "checkpoints").glob("*_replay_buffer.npz"))) == (1 if algo in OFF_POLICY else 0)
     assert not list(run_dir.rglob("*.tmp"))  # every atomic write finished
 
     meta = json.loads((run_dir / "meta.json").read_text())
@@ -124,14 +134,12 @@ def test_learned_model_and_expert_share_the_evaluator(runs):
 # --------------------------------------------------------------------------- save / load
 @pytest.mark.parametrize("algo", ALGOS)
 def test_save_load_round_trip_gives_the_same_actions(tmp_path, algo):
-    from stable_baselines3 import PPO, SAC, TD3
-
-    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    cls = algorithm_class(algo)
     params = load_hyperparams(default_hyperparams_path(algo), algo, ENV_ID)
     params = apply_overrides(params, parse_overrides(TINY[algo]), algo)
     frame_stack = 3
     venv, vecnorm = make_training_env(ENV_ID, SHORT, 1, 7, frame_stack, {"norm_obs": True, "norm_reward": False})
-    model = cls("MlpPolicy", venv, seed=7, device="cpu", **model_kwargs(params, algo, 3))
+    model = cls(params["policy"], venv, seed=7, device="cpu", **model_kwargs(params, algo, 3))
     model.learn(128)  # moves the weights and the normalization statistics away from their start
     path = tmp_path / "model.zip"
     write_model(model, vecnorm, path, {"algo": algo, "frame_stack": frame_stack})
@@ -143,12 +151,13 @@ def test_save_load_round_trip_gives_the_same_actions(tmp_path, algo):
     assert loaded.frame_stack == frame_stack and loaded.normalized
     obs = venv.reset()
     starts = np.ones(1, dtype=bool)
+    state = loaded_state = None  # a recurrent model's LSTM state, carried on both sides
     for _ in range(30):
         raw_frame = vecnorm.get_original_obs()[0, -12:]  # the newest unnormalized frame of env 0
-        expected, _ = model.predict(obs, deterministic=True)
+        expected, state = model.predict(obs, state=state, episode_start=starts, deterministic=True)
         prepared = loaded.prepare(raw_frame, starts)  # the adapter's own stacking and normalization
         np.testing.assert_allclose(prepared, obs[0], rtol=0, atol=1e-6)
-        got, _ = loaded.model.predict(prepared, deterministic=True)
+        got, loaded_state = loaded.model.predict(prepared, state=loaded_state, episode_start=starts, deterministic=True)
         np.testing.assert_allclose(got, expected[0], rtol=0, atol=1e-6)
         obs, _, dones, _ = venv.step(expected)
         starts = dones.copy()
@@ -329,13 +338,11 @@ def test_collect_demonstrations_shapes_and_stacking():
     np.testing.assert_array_equal(obs[40][:24], 0.0)  # the second episode starts a fresh stack
 
 
-@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("algo", BEHAVIOUR_CLONING)
 def test_pretrain_reduces_the_loss(algo):
-    from stable_baselines3 import PPO, SAC, TD3
-
     obs, actions, _ = collect_demonstrations(ENV_ID, 1, seed=5, frame_stack=2, env_kwargs={"time_limit_s": 3.0})
     venv, _ = make_training_env(ENV_ID, SHORT, 1, 5, 2, None)
-    cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo]
+    cls = algorithm_class(algo)
     extra = {"n_steps": 64, "batch_size": 32} if algo == "ppo" else {"buffer_size": 100}
     model = cls("MlpPolicy", venv, seed=5, device="cpu", policy_kwargs={"net_arch": [32, 32]}, **extra)
 
@@ -459,3 +466,123 @@ def test_default_schedule_evaluates_only_after_the_first_update(tmp_path):
 
     config = yaml.safe_load((run_dir / "config.yml").read_text())
     assert config["eval_after"] == 128 and config["eval_every"] == 13
+
+
+# --------------------------------------------------------------------------- sb3-contrib: TQC and RecurrentPPO
+@pytest.mark.parametrize("algo", CONTRIB)
+def test_a_contrib_run_resumes_and_the_evaluator_scores_it(runs, tmp_path, algo):
+    import yaml
+
+    run_dir = tmp_path / algo
+    shutil.copytree(runs[algo], run_dir)
+    config = yaml.safe_load((run_dir / "config.yml").read_text())
+    config["total_timesteps"] = 384  # a longer run than the one that finished at 256
+    (run_dir / "config.yml").write_text(yaml.safe_dump(config))
+    assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
+    pointer = read_latest_checkpoint(run_dir)
+    assert pointer["timesteps"] == 384
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["completed"] and [r["from_timesteps"] for r in meta["resumes"]] == [256]
+    if algo in OFF_POLICY:  # TQC's replay buffer is checkpointed and reloaded like SAC's
+        with np.load(pointer["replay_buffer_path"], allow_pickle=False) as buffer:
+            assert int(buffer["pos"]) == 384
+    # The saved model, loaded without unpickling, scores what the in-memory model scored at its last evaluation.
+    row = json.loads((run_dir / "eval_log.json").read_text())["rows"][-1]
+    assert row["timesteps"] == 384
+    report = evaluate(ENV_ID, str(run_dir / "model.zip"), 1, seed=1, env_kwargs=SHORT, progress=False)
+    assert report["policy_details"]["algo"] == algo
+    assert row["mean_return"] == pytest.approx(report["aggregate"]["episode_return"]["mean"], rel=0, abs=1e-12)
+
+
+class _CallLog:
+    """A policy that forwards to ``policy`` and keeps each ``predict`` call's state in and out."""
+
+    def __init__(self, policy):
+        self.policy = policy
+        self.calls = []
+
+    def reset(self):
+        self.policy.reset()
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        action, new_state = self.policy.predict(observation, state, episode_start, deterministic)
+        self.calls.append({"obs": observation, "state": state, "start": episode_start, "new": new_state})
+        return action, new_state
+
+
+def test_the_evaluator_carries_the_lstm_state_through_an_episode_and_resets_it(runs):
+    from agents.rollout import EpisodeObserver, run_episode
+
+    class Actions(EpisodeObserver):
+        def __init__(self):
+            self.actions = []
+
+        def on_step(self, step, action, obs, reward, info, done):
+            self.actions.append(np.array(action, copy=True))
+
+    env = make_env(ENV_ID, SHORT)
+    policy = _CallLog(load_policy(str(runs["ppo_lstm"] / "model.zip"), env))
+    episodes = []
+    try:
+        for seed in (1_000_001, 1_000_002, 1_000_001):
+            policy.calls.clear()
+            observer = Actions()
+            run_episode(env, policy, seed, observers=[observer])
+            episodes.append((observer.actions, list(policy.calls)))
+    finally:
+        env.close()
+    for _, calls in episodes:
+        assert calls[0]["state"] is None and calls[0]["start"].tolist() == [True]  # each episode starts afresh
+        for before, call in itertools.pairwise(calls):
+            assert call["state"] is before["new"] and call["start"].tolist() == [False]  # carried, not reset
+    # The same seed twice gives the same actions: nothing of the episode between leaks into the next.
+    first, _, again = (actions for actions, _ in episodes)
+    np.testing.assert_array_equal(np.asarray(first), np.asarray(again))
+    # And the state matters: without it (a fresh state every decision) the actions differ.
+    calls = episodes[0][1]
+    stateless = [policy.policy.predict(c["obs"], None, np.ones(1, dtype=bool))[0] for c in calls]
+    assert not np.allclose(np.asarray(stateless), np.asarray(first), rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("algo", "params", "match"),
+    [
+        ("tqc", {"top_quantiles_to_drop_per_net": 5, "policy_kwargs": {"n_quantiles": 5}},
+         r"'top_quantiles_to_drop_per_net' must be in \[0, 4\]"),
+        ("tqc", {"top_quantiles_to_drop_per_net": 25}, r"\[0, 24\].*n_quantiles = 25"),  # sb3-contrib's default
+        ("tqc", {"policy_kwargs": {"n_quantiles": 0}}, r"'policy_kwargs.n_quantiles' must be an int in \[1, 4096\]"),
+        ("tqc", {"policy_kwargs": {"n_critics": 100}}, r"'policy_kwargs.n_critics' must be an int in \[1, 16\]"),
+        ("tqc", {"noise_std": 0.1}, "unknown key 'noise_std'"),
+        ("tqc", {"policy": "MlpLstmPolicy"}, r"'policy' must be one of \['MlpPolicy'\]"),
+        ("ppo_lstm", {"policy": "MlpPolicy"}, r"'policy' must be one of \['MlpLstmPolicy'\]"),
+        ("ppo_lstm", {"policy_kwargs": {"lstm_hidden_size": 10**6}},
+         r"'policy_kwargs.lstm_hidden_size' must be an int in \[1, 4096\]"),
+        ("ppo_lstm", {"policy_kwargs": {"n_lstm_layers": 0}},
+         r"'policy_kwargs.n_lstm_layers' must be an int in \[1, 16\]"),
+        ("ppo_lstm", {"policy_kwargs": {"enable_critic_lstm": "yes"}}, "enable_critic_lstm' must be true or false"),
+        ("ppo_lstm", {"policy_kwargs": {"shared_lstm": True}},
+         "shared_lstm' true needs 'policy_kwargs.enable_critic_lstm' false"),
+        ("ppo_lstm", {"n_steps": 16, "batch_size": 64}, "'batch_size' 64 exceeds one rollout"),
+        ("ppo_lstm", {"n_steps": 64}, "'batch_size' 128 exceeds one rollout"),  # RecurrentPPO's default batch
+    ],
+)  # fmt: skip
+def test_bad_contrib_hyperparameters_name_the_field_and_range(algo, params, match):
+    with pytest.raises(ValueError, match=match):
+        validate_hyperparams(params, algo)
+
+
+def test_contrib_hyperparameters_reach_the_model():
+    params = {"top_quantiles_to_drop_per_net": 3, "policy_kwargs": "dict(n_quantiles=7, n_critics=3, net_arch=[8])"}
+    tqc = validate_hyperparams(params, "tqc")
+    assert model_kwargs(tqc, "tqc", 3)["policy_kwargs"] == {"n_quantiles": 7, "n_critics": 3, "net_arch": [8]}
+    lstm = validate_hyperparams(
+        {"policy_kwargs": {"lstm_hidden_size": 8, "shared_lstm": True, "enable_critic_lstm": False}}, "ppo_lstm"
+    )
+    assert lstm["policy_kwargs"] == {"lstm_hidden_size": 8, "shared_lstm": True, "enable_critic_lstm": False}
+
+
+def test_behaviour_cloning_of_an_algorithm_it_does_not_know_is_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["train", "--algo", "tqc", "--timesteps", "64", "--bc-demos", "2", "--run-dir", str(tmp_path / "r")])
+    assert exc.value.code == 2 and "--bc-demos" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()

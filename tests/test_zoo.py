@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 import spacecapture_env  # noqa: F401  (registers the ids)
+from agents.algorithm_hyperparams import SB3_DEFAULTS, SB3_POLICY_DEFAULTS
+from agents.algorithms import ALGORITHMS, algorithm_class
 from agents.hyperparam_schema import (
     ALGOS,
     default_hyperparams_path,
@@ -26,6 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 PPO_SCALARS = ("n_steps", "batch_size", "n_epochs", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm")
 OFF_POLICY_SCALARS = ("buffer_size", "batch_size", "learning_starts", "tau", "gradient_steps", "train_freq")
 TD3_SCALARS = ("policy_delay", "target_policy_noise", "target_noise_clip")
+TQC_SCALARS = ("top_quantiles_to_drop_per_net",)
 SMOKE_LIMIT_S = 60  # the smoke runs take ~5 s each here; the limit only stops a hung subprocess
 
 
@@ -42,8 +45,14 @@ def _summary(model):
         "net_arch": policy.net_arch,
         "activation": policy.activation_fn if hasattr(policy, "activation_fn") else policy.actor.activation_fn,
     }
-    scalars = PPO_SCALARS if hasattr(model, "n_epochs") else OFF_POLICY_SCALARS + TD3_SCALARS
+    scalars = PPO_SCALARS if hasattr(model, "n_epochs") else OFF_POLICY_SCALARS + TD3_SCALARS + TQC_SCALARS
     out.update({name: getattr(model, name) for name in scalars if hasattr(model, name)})
+    critic = getattr(policy, "critic", None)
+    if hasattr(critic, "n_quantiles"):  # TQC's quantile critics
+        out["quantiles"] = (critic.n_quantiles, critic.n_critics)
+    if hasattr(policy, "lstm_actor"):  # RecurrentPPO's LSTMs
+        lstm = policy.lstm_actor
+        out["lstm"] = (lstm.hidden_size, lstm.num_layers, policy.lstm_critic is not None, policy.shared_lstm)
     if hasattr(model, "clip_range"):
         out["clip_range"] = model.clip_range(1.0)
         out["log_std"] = policy.log_std.detach().numpy().tolist()
@@ -60,7 +69,6 @@ def test_shipped_file_builds_the_same_model_in_rl_zoo3_and_in_spacecapture(tmp_p
     pytest.importorskip("rl_zoo3")
     from rl_zoo3.exp_manager import ExperimentManager
 
-    from agents.hyperparam_schema import _algo_class
     from agents.train import make_training_env
 
     path = default_hyperparams_path(algo)
@@ -73,14 +81,68 @@ def test_shipped_file_builds_the_same_model_in_rl_zoo3_and_in_spacecapture(tmp_p
 
     hp = load_hyperparams(path, algo, ENV_ID)
     norm = normalize_kwargs(hp["normalize"], hp["gamma"])
-    assert manager.frame_stack == hp["frame_stack"] == 4 and manager.normalize_kwargs == norm
-    venv, _ = make_training_env(ENV_ID, None, hp["n_envs"], 0, hp["frame_stack"], norm)
+    frame_stack = hp.get("frame_stack", 1)  # RecurrentPPO's LSTM replaces the frame stack
+    assert (manager.frame_stack or 1) == frame_stack == (1 if ALGORITHMS[algo].recurrent else 4)
+    assert (manager.normalize_kwargs if manager.normalize else None) == norm
+    venv, _ = make_training_env(ENV_ID, None, hp["n_envs"], 0, frame_stack, norm)
     try:
-        ours = _algo_class(algo)(hp["policy"], venv, seed=0, device="cpu", **model_kwargs(hp, algo, 3))
+        ours = algorithm_class(algo)(hp["policy"], venv, seed=0, device="cpu", **model_kwargs(hp, algo, 3))
         assert _summary(ours) == _summary(zoo_model)
     finally:
         venv.close()
         zoo_model.get_env().close()
+
+
+# A hundred-odd steps with updates and small networks: rl_zoo3's -params, as a user would shrink a smoke run.
+ZOO_TINY = {
+    "sac": {"learning_starts": 64, "batch_size": 32, "policy_kwargs": "dict(net_arch=[64, 64])"},
+    "td3": {"learning_starts": 64, "batch_size": 32, "policy_kwargs": "dict(net_arch=[64, 64])"},
+    "tqc": {"learning_starts": 64, "batch_size": 32, "policy_kwargs": "dict(net_arch=[64, 64], n_quantiles=10)"},
+    "ppo_lstm": {"n_envs": 1, "n_steps": 64, "batch_size": 32, "n_epochs": 1,
+                 "policy_kwargs": "dict(net_arch=dict(pi=[32], vf=[32]), lstm_hidden_size=16)"},
+}  # fmt: skip
+
+
+@pytest.fixture
+def one_torch_thread():
+    """Torch on one thread, as spacecapture train runs it: on a busy 2-core machine more threads only contend."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("algo", sorted(ZOO_TINY))  # ppo: the subprocess test below
+def test_rl_zoo3_learns_with_the_shipped_files(tmp_path, one_torch_thread, algo):
+    pytest.importorskip("rl_zoo3")
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    # rl_zoo3.train's own steps (read, build, learn) in process: a subprocess would double the test's time.
+    manager = ExperimentManager(
+        argparse.Namespace(), algo, ENV_ID, str(tmp_path), config=str(default_hyperparams_path(algo)),
+        n_timesteps=128, eval_freq=-1, hyperparams=dict(ZOO_TINY[algo]), log_interval=-1, verbose=0, device="cpu",
+        seed=0,
+    )  # fmt: skip
+    model, _ = manager.setup_experiment()
+    try:
+        manager.learn(model)
+        assert model.num_timesteps >= 128 and model._n_updates > 0  # it trained, on the file's env wrappers
+    finally:
+        model.get_env().close()
+
+
+def test_the_recorded_sb3_defaults_are_the_installed_ones():
+    import inspect
+
+    for algo, defaults in SB3_DEFAULTS.items():
+        parameters = inspect.signature(algorithm_class(algo).__init__).parameters
+        assert {key: parameters[key].default for key in defaults} == defaults, algo
+    for algo, defaults in SB3_POLICY_DEFAULTS.items():
+        policy = algorithm_class(algo).policy_aliases[ALGORITHMS[algo].default_policy]
+        parameters = inspect.signature(policy.__init__).parameters
+        assert {key: parameters[key].default for key in defaults} == defaults, algo
 
 
 def _zoo(*args: str, cwd: Path) -> subprocess.CompletedProcess:

@@ -16,8 +16,11 @@ default:
   # No target velocity in the observation: 4 stacked frames (0.15 s) give the position trend but a noisy
   # velocity (≈ 45 mm/s from the 5 mm camera noise, vs 30–80 mm/s target speeds); see ppo.yml.  Compare 8–16.
   frame_stack: 4
-  # Normalize observations (mixed units), not rewards (keeps the capture bonus's weight); see ppo.yml.
-  normalize: {norm_obs: true, norm_reward: false}
+  # No normalization: rl_zoo3 stacks frames *after* VecNormalize, and its off-policy algorithms then store the
+  # unstacked observation in a replay buffer sized for the stack (a ValueError at the first step), so a file
+  # rl_zoo3 runs cannot have both.  spacecapture train stacks first and can: add
+  # --set 'normalize={norm_obs: true, norm_reward: false}' to compare.
+  normalize: false
   buffer_size: 300000    # ≈ 100 episodes, 4 h of simulated time
   batch_size: 256
   learning_starts: 5000  # ≈ 2 episodes of random actions before the first update
