@@ -3,7 +3,9 @@
 Two steps, used by ``spacecapture train --bc-demos E``:
 
 1. :func:`collect_demonstrations` rolls out the ``"cpc"`` expert
-   (:func:`baselines.make_policy`) for E episodes on the training env id, with
+   (:func:`baselines.make_policy`) through the evaluator's episode loop
+   (:func:`agents.rollout.play_episode`, with an observer that keeps the
+   pairs) for E episodes on the training env id, with
    training seeds ``seed·1000 + i`` (all below the evaluation seeds,
    :data:`agents.evaluate.EVALUATION_SEED_BASE`), and records each decision's
    observation — frame-stacked exactly as SB3's ``VecFrameStack`` stacks it
@@ -41,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from .evaluate import EVALUATION_SEED_BASE
+from .rollout import EpisodeObserver, play_episode
 
 DEMO_SEED_STRIDE = 1000  # demonstration episode i of training seed s uses env seed s·1000 + i
 MAX_DEMO_EPISODES = DEMO_SEED_STRIDE  # beyond it seeds of neighbouring training seeds would overlap
@@ -96,6 +99,35 @@ class FrameStacker:
         return self.stack.copy()
 
 
+class _DemonstrationRecorder(EpisodeObserver):
+    """Each decision's (frame-stacked observation, expert action) pair, plus the episode's steps and return.
+
+    The pair is the observation the action was chosen on (stacked as SB3's
+    ``VecFrameStack`` would) and the action clipped to [−1, 1] in float32; the
+    env clips the same way, so the episode is the one the expert plays.
+    """
+
+    def __init__(self, stacker: FrameStacker) -> None:
+        self.stacker = stacker
+        self.observations: list[np.ndarray] = []
+        self.actions: list[np.ndarray] = []
+        self._stacked = np.zeros(0, dtype=np.float32)
+        self.steps = 0
+        self.episode_return = 0.0
+
+    def on_reset(self, obs: Any, info: Mapping[str, Any]) -> None:
+        self._stacked = self.stacker.reset(obs)
+        self.steps = 0
+        self.episode_return = 0.0
+
+    def on_step(self, step: int, action: Any, obs: Any, reward: float, info: Mapping[str, Any], done: bool) -> None:
+        self.observations.append(self._stacked)  # the stack before this step: what the expert acted on
+        self.actions.append(np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0))
+        self._stacked = self.stacker.push(obs)
+        self.steps = step
+        self.episode_return += float(reward)
+
+
 def collect_demonstrations(
     env_id: str,
     episodes: int,
@@ -122,8 +154,6 @@ def collect_demonstrations(
         raise ValueError(f"frame_stack must be an int ≥ 1, got {frame_stack!r}")
     seeds = demonstration_seeds(episodes, seed)
     env = make_env(env_id, env_kwargs)
-    observations: list[np.ndarray] = []
-    actions: list[np.ndarray] = []
     episode_steps: list[int] = []
     returns: list[float] = []
     capture_times: list[float] = []
@@ -131,32 +161,18 @@ def collect_demonstrations(
     try:
         expert = make_policy("cpc", env)
         frame_size = int(np.prod(env.observation_space.shape))
-        stacker = FrameStacker(frame_size, int(frame_stack))
+        recorder = _DemonstrationRecorder(FrameStacker(frame_size, int(frame_stack)))
         for episode_seed in seeds:
-            expert.reset()
-            obs, info = env.reset(seed=episode_seed)
-            stacked = stacker.reset(obs)
-            episode_start = np.ones(1, dtype=bool)
-            terminated = truncated = False
-            steps = 0
-            episode_return = 0.0
-            while not (terminated or truncated):
-                action, _ = expert.predict(obs, episode_start=episode_start, deterministic=True)
-                action = np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0)
-                episode_start = np.zeros(1, dtype=bool)
-                observations.append(stacked)
-                actions.append(action)
-                obs, reward, terminated, truncated, info = env.step(action)
-                stacked = stacker.push(obs)
-                steps += 1
-                episode_return += float(reward)
-            episode_steps.append(steps)
-            returns.append(episode_return)
+            # The one episode loop (as the evaluator's): the recorder only watches it.
+            info, _ = play_episode(env, expert, episode_seed, [recorder])
+            episode_steps.append(recorder.steps)
+            returns.append(recorder.episode_return)
             if info.get("is_success", False):
                 successes += 1
                 capture_times.append(float(info["t"]))
     finally:
         env.close()
+    observations, actions = recorder.observations, recorder.actions
     stats: dict[str, Any] = {
         "episodes": len(seeds),
         "seeds": seeds,

@@ -3,11 +3,11 @@
     spacecapture benchmark [--episodes 100] [--policies cpc gjm attitude-hold zero] [--envs ...]
                            [--jobs 2] [--out runs/benchmark]
 
-Policies are the scripted ones named, plus every shipped learned model
-(``agents/pretrained/*.zip``) unless ``--no-pretrained``.  Each (policy, env)
-pair is one :func:`agents.evaluate.evaluate` call on the documented evaluation
-seeds, so the numbers are those ``spacecapture evaluate`` prints; pairs run in
-``--jobs`` worker processes.  Writes ``benchmark.json`` (every episode) and
+Policies are the ones named in ``--policies``: scripted policies or saved
+model zips (each on the envs of its own interface, :func:`serves`).  Each
+(policy, env) pair is one :func:`agents.evaluate.evaluate` call on the
+documented evaluation seeds, so the numbers are those ``spacecapture
+evaluate`` prints; pairs run in ``--jobs`` worker processes.  Writes ``benchmark.json`` (every episode) and
 ``benchmark.md`` (the README table), both atomically.
 """
 
@@ -23,12 +23,6 @@ import numpy as np
 
 DEFAULT_ENVS = ("SpaceCapture-CaseA-v1", "SpaceCapture-CaseB-v1", "SpaceCapture-CaseC-v1", "SpaceCapture-Random-v1")
 DEFAULT_POLICIES = ("cpc", "gjm", "attitude-hold", "zero")
-PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
-
-
-def pretrained_models() -> list[str]:
-    """Paths of the shipped learned models."""
-    return sorted(str(p) for p in PRETRAINED_DIR.glob("*.zip"))
 
 
 def is_learner_id(env_id: str) -> bool:
@@ -68,8 +62,8 @@ def _run_pair(job: tuple[str, str, int, int]) -> dict[str, Any]:
 
     env_id, policy, episodes, seed = job
     start = time.perf_counter()
-    # The table scores every policy on every env by design, shipped models included (their sidecars name one
-    # env each, and v0 ids for the models trained before v1): the mismatch is allowed and kept in the report.
+    # The table scores every policy on every env of its interface by design, a model zip included (its sidecar
+    # names one env): the mismatch is allowed and kept in the report.
     report = evaluate(env_id, policy, episodes, seed=seed, progress=False, allow_env_mismatch=True)
     report["wall_time_s"] = round(time.perf_counter() - start, 1)
     return report

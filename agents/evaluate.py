@@ -1,7 +1,9 @@
 """The benchmark's one evaluator: scripted experts and saved SB3 models run through the same code.
 
-This module checks the arguments, loads the policy (:func:`load_policy`) and
-runs the evaluation (:func:`evaluate`) or one recorded episode
+This module checks the arguments (an env-id mismatch of a saved model
+included: :func:`check_model_env`), loads the policy (:func:`load_policy`) and
+runs the evaluation (:func:`evaluate`; :func:`evaluate_recorded` also records
+episode 0 as it runs, for ``--plot``/``--video``) or one recorded episode alone
 (:func:`record_episode`).  The parts it is made of, each one job:
 
 * :mod:`agents.eval_seeds` — the seed scheme: episode ``i`` under ``--seed s``
@@ -44,6 +46,7 @@ The names of those modules that callers import from here are re-exported.
 from __future__ import annotations
 
 import difflib
+import re
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -73,11 +76,20 @@ from .eval_stats import (
     describe_values,
     summarize,
 )
-from .rollout import SNAPSHOT_EVERY_STEPS, EpisodeObserver, EpisodeRecord, EpisodeResult, policy_plan, run_episode
-from .run_checks import check_model_env
-from .sb3_loading import SB3_ALGORITHMS, load_sb3_policy, sidecar_paths
+from .rollout import (
+    SNAPSHOT_EVERY_STEPS,
+    EpisodeObserver,
+    EpisodeRecord,
+    EpisodeResult,
+    check_recording,
+    policy_plan,
+    run_episode,
+)
+from .sb3_loading import SB3_ALGORITHMS, load_sb3_policy, read_sidecar, sidecar_paths
 from .sb3_policy import SB3Policy
 from .time_limit import episode_steps
+
+_VERSION_SUFFIX = re.compile(r"-v(\d+)$")
 
 
 # --------------------------------------------------------------------------- arguments
@@ -142,6 +154,53 @@ def _model_path(spec: str) -> Path:
     return path
 
 
+def _registered(env_id: str) -> bool:
+    return env_id in gym.envs.registry
+
+
+def _current_version(env_id: str) -> str | None:
+    """The registered id with the same name and the highest version, if any (``…-v0`` → ``…-v1``)."""
+    base = _VERSION_SUFFIX.sub("", env_id)
+    versions = []
+    for other in gym.envs.registry:
+        match = _VERSION_SUFFIX.search(other)
+        if match and _VERSION_SUFFIX.sub("", other) == base:
+            versions.append((int(match.group(1)), other))
+    return max(versions)[1] if versions else None
+
+
+def check_model_env(policy_spec: Any, env_id: str, allow_mismatch: bool = False) -> str | None:
+    """``ValueError`` if the model ``policy_spec`` was trained on another env id than ``env_id``.
+
+    Scripted policies and models without a sidecar ``env_id`` pass.  With
+    ``allow_mismatch`` a mismatch is allowed and described by the returned
+    note (None when the ids agree).  The error names both ids and, for an id
+    this version no longer registers (a model trained on ``-v0``), says why and
+    what to pass.
+    """
+    if not isinstance(allow_mismatch, bool):
+        raise TypeError(f"allow_env_mismatch must be True or False, got {allow_mismatch!r}")
+    if not isinstance(policy_spec, str) or not policy_spec.endswith(".zip"):
+        return None
+    trained_on = read_sidecar(policy_spec).get("env_id")
+    if not isinstance(trained_on, str) or trained_on == env_id:
+        return None
+    note = f"model {policy_spec!r} was trained on {trained_on}, evaluated on {env_id}"
+    if allow_mismatch:
+        return note
+    if _registered(trained_on):
+        hint = f"evaluate it on --env {trained_on}, or pass --allow-env-mismatch to score it on {env_id}"
+    else:
+        current = _current_version(trained_on)
+        newer = f" (its current version is {current})" if current else ""
+        hint = (
+            f"{trained_on} is no longer registered{newer}: the v1 ids changed the dynamics (speed-governed motors, "
+            f"soft joint stops; README, Version history), so the model acts on a robot it never saw; pass "
+            f"--allow-env-mismatch to score it on {env_id} anyway"
+        )
+    raise ValueError(f"{note}: {hint}")
+
+
 # --------------------------------------------------------------------------- policies
 def load_policy(spec: str, env: gym.Env, trust_pickle: bool = False) -> Any:
     """A policy with ``predict(obs, state, episode_start, deterministic)`` and ``reset()`` from ``spec``.
@@ -203,18 +262,82 @@ def evaluate(
     ``trust_pickle``: see :func:`load_policy`.  A model trained on another env id (its sidecar's) is a
     ``ValueError`` unless ``allow_env_mismatch``; the report's ``env_mismatch`` then says so.
     """
+    report, _ = _evaluate(
+        env_id, policy_spec, episodes, seed, env_kwargs, progress, command, trust_pickle, allow_env_mismatch, None
+    )
+    return report
+
+
+def evaluate_recorded(
+    env_id: str,
+    policy_spec: str,
+    episodes: int,
+    seed: int = 0,
+    env_kwargs: Mapping[str, Any] | None = None,
+    progress: bool = True,
+    command: Sequence[str] | None = None,
+    trust_pickle: bool = False,
+    allow_env_mismatch: bool = False,
+    frame_stride: int | None = None,
+    frame_size: tuple[int, int] | None = None,
+    snapshot_every: int = SNAPSHOT_EVERY_STEPS,
+) -> tuple[dict[str, Any], EpisodeResult]:
+    """:func:`evaluate`, with evaluation episode 0 recorded while it runs: (report, episode 0).
+
+    Episode 0's result carries its :class:`EpisodeRecord` (snapshots every
+    ``snapshot_every`` decisions) and, with ``frame_stride``, every
+    ``frame_stride``-th frame drawn at ``frame_size`` pixels (default: the env's
+    ``render_size``).  Only that episode is drawn; the env never renders.  The
+    report is the one :func:`evaluate` returns for the same arguments: recording
+    reads the state and does not change it, and no episode runs twice.
+    """
+    report, first = _evaluate(
+        env_id,
+        policy_spec,
+        episodes,
+        seed,
+        env_kwargs,
+        progress,
+        command,
+        trust_pickle,
+        allow_env_mismatch,
+        {"record": True, "snapshot_every": snapshot_every, "frame_stride": frame_stride, "frame_size": frame_size},
+    )
+    assert first is not None
+    return report, first
+
+
+def _evaluate(
+    env_id: str,
+    policy_spec: str,
+    episodes: int,
+    seed: int,
+    env_kwargs: Mapping[str, Any] | None,
+    progress: bool,
+    command: Sequence[str] | None,
+    trust_pickle: bool,
+    allow_env_mismatch: bool,
+    recording: Mapping[str, Any] | None,
+) -> tuple[dict[str, Any], EpisodeResult | None]:
+    """The evaluation loop; ``recording`` (keywords of :func:`run_episode`) applies to episode 0 only."""
     validate_arguments(env_id, policy_spec, episodes, seed, env_kwargs)
+    if recording is not None:  # before any episode: a bad argument must not cost a whole evaluation
+        check_recording(recording["snapshot_every"], recording["frame_stride"], recording["frame_size"])
     mismatch = check_model_env(policy_spec, env_id, allow_env_mismatch)
     seeds = evaluation_seeds(episodes, seed)
     env = make_env(env_id, env_kwargs)
     bar = None
+    first = None
     try:
         policy = load_policy(policy_spec, env, trust_pickle=trust_pickle)
         bar = _progress_bar(episodes, progress, f"{policy_spec} on {env_id}")
         per_episode = []
         successes = 0
-        for episode_seed in seeds:
-            metrics = run_episode(env, policy, episode_seed).metrics()
+        for i, episode_seed in enumerate(seeds):
+            result = run_episode(env, policy, episode_seed, **(recording if i == 0 and recording else {}))
+            if i == 0 and recording is not None:
+                first = result
+            metrics = result.metrics()
             per_episode.append(metrics)
             successes += int(metrics["success"])
             if bar is not None:
@@ -226,7 +349,7 @@ def evaluate(
         if bar is not None:
             bar.close()
         env.close()
-    return evaluation_report(
+    report = evaluation_report(
         env_id=env_id,
         env_kwargs=env_kwargs,
         max_episode_steps=max_steps,
@@ -239,6 +362,7 @@ def evaluate(
         per_episode=per_episode,
         command=command,
     )
+    return report, first
 
 
 def record_episode(
@@ -254,19 +378,20 @@ def record_episode(
     trust_pickle: bool = False,
     allow_env_mismatch: bool = False,
 ) -> EpisodeResult:
-    """Re-run evaluation episode ``index`` (env seed :func:`evaluation_seed` (index, seed)) with a record.
+    """Run evaluation episode ``index`` (env seed :func:`evaluation_seed` (index, seed)) alone, with a record.
 
-    A fresh env and policy are built, as :func:`evaluate` does, so the
-    metrics equal that evaluation's episode ``index`` for ``index`` = 0 (for
-    later indices too, unless the policy carries memory across episodes, like
-    "random").  With ``render=True`` the env is made with
-    ``render_mode="rgb_array"`` (``render_size`` pixels) and every
-    ``frame_stride``-th frame is kept in ``result.frames``.
+    For one episode's figures without an evaluation (an evaluation records its
+    own episode 0: :func:`evaluate_recorded`).  A fresh env and policy are
+    built, as :func:`evaluate` does, so the metrics equal that evaluation's
+    episode ``index`` for ``index`` = 0 (for later indices too, unless the
+    policy carries memory across episodes, like "random").  With
+    ``render=True`` every ``frame_stride``-th frame, drawn at ``render_size``
+    pixels (default: the env's), is kept in ``result.frames``.
     """
     validate_arguments(env_id, policy_spec, 1, seed, env_kwargs)
     check_model_env(policy_spec, env_id, allow_env_mismatch)
     check_index(index)
-    env = make_env(env_id, env_kwargs, render_mode="rgb_array" if render else None, render_size=render_size)
+    env = make_env(env_id, env_kwargs)
     try:
         policy = load_policy(policy_spec, env, trust_pickle=trust_pickle)
         return run_episode(
@@ -276,6 +401,7 @@ def record_episode(
             record=True,
             snapshot_every=snapshot_every,
             frame_stride=frame_stride if render else None,
+            frame_size=render_size if render else None,
         )
     finally:
         env.close()
@@ -297,10 +423,12 @@ __all__ = [
     "EpisodeResult",
     "SB3Policy",
     "bootstrap_ci",
+    "check_model_env",
     "check_policy_spec",
     "describe_policy",
     "describe_values",
     "evaluate",
+    "evaluate_recorded",
     "evaluation_seed",
     "evaluation_seeds",
     "load_policy",

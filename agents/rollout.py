@@ -1,11 +1,12 @@
 """The episode loop: one job, one deterministic episode of a policy on an env, measured.
 
-:func:`run_episode` is the one loop every episode of the benchmark goes
-through (evaluation, evaluation during training, the recorded episode of
-``--plot``/``--video``).  What it keeps is done by observers
-(:class:`EpisodeObserver`): the metrics (always), the per-step record and
-snapshots (``record=True``), the rendered frames (``frame_stride``), and any a
-caller passes in ``observers``.
+:func:`run_episode` (on :func:`play_episode`) is the one loop every episode
+of the benchmark goes through: evaluation (its episode 0 recorded there for
+``--plot``/``--video``), evaluation during training, and the expert's
+behaviour-cloning demonstrations (:mod:`agents.bc`).  What it keeps is
+done by observers (:class:`EpisodeObserver`): the metrics (always), the
+per-step record and snapshots (``record=True``), the rendered frames
+(``frame_stride``), and any a caller passes in ``observers``.
 
 The loop reads an episode through the env's public contract only: the
 observation and ``info`` of ``reset``/``step``, the env's configuration as a
@@ -195,31 +196,58 @@ class _Recorder(EpisodeObserver):
 
 
 class _Frames(EpisodeObserver):
-    """Every ``stride``-th rendered frame, the first and the last always."""
+    """Every ``stride``-th rendered frame, the first and the last always.
 
-    def __init__(self, env: gym.Env, stride: int) -> None:
+    An env made with ``render_mode="rgb_array"`` draws its own (``env.render()``)
+    unless ``size`` asks for another; any other env's :meth:`snapshot` is drawn
+    here at ``size`` (default: the env's ``render_size``), so one episode can be
+    filmed without making the env render every other one.  Both draw the same
+    picture: ``render()`` is the renderer applied to ``snapshot()``.
+    """
+
+    def __init__(self, env: gym.Env, stride: int, size: tuple[int, int] | None = None) -> None:
         self.env = env
         self.stride = stride
         self.frames: list[np.ndarray] = []
+        self._renderer: Any = None
+        if size is not None or env.render_mode != "rgb_array":
+            from spacecapture_env.rendering import Renderer  # pygame only when frames are asked for
+
+            width, height = size if size is not None else env.unwrapped.render_size
+            self._renderer = Renderer(width, height)
+
+    def _frame(self) -> np.ndarray:
+        if self._renderer is None:
+            return self.env.render()
+        return self._renderer.render(self.env.unwrapped.snapshot())
 
     def on_reset(self, obs: Any, info: Mapping[str, Any]) -> None:
-        self.frames.append(self.env.render())
+        self.frames.append(self._frame())
 
     def on_step(self, step: int, action: Any, obs: Any, reward: float, info: Mapping[str, Any], done: bool) -> None:
         if step % self.stride == 0 or done:
-            self.frames.append(self.env.render())
+            self.frames.append(self._frame())
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
 
-def _check_episode_arguments(env: gym.Env, seed: Any, snapshot_every: Any, frame_stride: Any) -> None:
-    if not _is_int(seed):
-        raise ValueError(f"seed must be an int, got {seed!r}")
+def check_recording(snapshot_every: Any, frame_stride: Any, frame_size: Any = None) -> tuple[int, int] | None:
+    """``ValueError`` naming a bad recording argument of :func:`run_episode`; ``frame_size`` as ints (or None)."""
     if not _is_int(snapshot_every) or snapshot_every < 1:
         raise ValueError(f"snapshot_every must be an int ≥ 1 (decisions), got {snapshot_every!r}")
-    if frame_stride is not None:
-        if not _is_int(frame_stride) or frame_stride < 1:
-            raise ValueError(f"frame_stride must be an int ≥ 1 (decisions), got {frame_stride!r}")
-        if env.render_mode != "rgb_array":
-            raise ValueError("frame_stride needs an env made with render_mode='rgb_array'")
+    if frame_stride is not None and (not _is_int(frame_stride) or frame_stride < 1):
+        raise ValueError(f"frame_stride must be an int ≥ 1 (decisions), got {frame_stride!r}")
+    if frame_size is None:
+        return None
+    from spacecapture_env.rendering import check_render_size
+
+    try:
+        return check_render_size(frame_size)
+    except (TypeError, ValueError) as exc:  # its message names the env's keyword: name this one
+        raise ValueError(f"frame_size must be a (width, height) pair like the env's render_size ({exc})") from None
 
 
 def play_episode(
@@ -233,6 +261,8 @@ def play_episode(
     obs, info = env.reset(seed=int(seed))
     for observer in observers:
         observer.on_reset(obs, info)
+    # A recurrent policy (RecurrentPPO's LSTM) starts each episode from no state, reset again by episode_start
+    # at the first decision, and carries the state it returns from one decision to the next.
     state = None
     episode_start = np.ones(1, dtype=bool)
     terminated = truncated = False
@@ -255,6 +285,7 @@ def run_episode(
     snapshot_every: int = SNAPSHOT_EVERY_STEPS,
     frame_stride: int | None = None,
     observers: Sequence[EpisodeObserver] = (),
+    frame_size: tuple[int, int] | None = None,
 ) -> EpisodeResult:
     """Run one episode of ``policy`` on ``env`` reset with ``seed``, deterministically, and measure it.
 
@@ -263,17 +294,27 @@ def run_episode(
     terminated or truncated.  Metrics come from the true state in ``info``.
     ``record=True`` keeps an :class:`EpisodeRecord` (per-step arrays and
     snapshots every ``snapshot_every`` decisions plus the last).  With
-    ``frame_stride`` = s (env made with ``render_mode="rgb_array"``) every s-th
-    frame from ``env.render()`` is kept in ``frames``, the first and last always.
-    ``observers`` see the episode too (after the evaluator's own).
+    ``frame_stride`` = s every s-th rendered frame is kept in ``frames``, the
+    first and last always: ``env.render()`` of an env made with
+    ``render_mode="rgb_array"``, else (or when ``frame_size`` = (width, height)
+    is given) the env's snapshot drawn at that size, so the env itself need
+    not render.  Recording reads the state only: the episode's metrics are
+    those of the same episode without it.  ``observers`` see the episode too
+    (after the evaluator's own).
     """
-    _check_episode_arguments(env, seed, snapshot_every, frame_stride)
+    if not _is_int(seed):
+        raise ValueError(f"seed must be an int, got {seed!r}")
+    size = check_recording(snapshot_every, frame_stride, frame_size)
     knowledge = RobotKnowledge.from_env(env)
     metrics = _Metrics(knowledge)
     recorder = _Recorder(env, policy, snapshot_every) if record else None
-    frames = _Frames(env, frame_stride) if frame_stride is not None else None
+    frames = _Frames(env, frame_stride, size) if frame_stride is not None else None
     own = [o for o in (metrics, recorder, frames) if o is not None]
-    info, terminated = play_episode(env, policy, seed, [*own, *observers])
+    try:
+        info, terminated = play_episode(env, policy, seed, [*own, *observers])
+    finally:
+        if frames is not None:
+            frames.close()
     result = _result(knowledge, metrics, int(seed), info, terminated, policy_plan(policy))
     result.frames = None if frames is None else frames.frames
     if recorder is not None:
@@ -324,6 +365,7 @@ __all__ = [
     "EpisodeObserver",
     "EpisodeRecord",
     "EpisodeResult",
+    "check_recording",
     "play_episode",
     "policy_plan",
     "run_episode",

@@ -1,9 +1,5 @@
 """Checks made before an evaluation or benchmark starts, so that a run never fails at its end.
 
-* :func:`check_model_env` — a saved model is scored on the env id its
-  sidecar names, unless the caller allows a mismatch (``--allow-env-mismatch``);
-  the error names both ids and, for an id this version no longer registers
-  (the shipped ``-v0`` models), says why and what to pass.
 * :func:`check_output_file` / :func:`check_output_dir` — ``--json``,
   ``--plot``, ``--video``, ``--out`` can be written: the path is not of the
   wrong kind and its nearest existing folder is writable.  Nothing is created.
@@ -16,12 +12,16 @@
   wake them (see the README's measured speed-up).
 * :data:`TRAIN_INSTALL_HINT` — the install command for learned agents, from
   a checkout (the package is not on an index).
+
+Whether a saved model is scored on the env id its sidecar names is checked by
+:func:`agents.evaluate.check_model_env`, beside the evaluator's other argument
+checks: it reads the model's sidecar, and the model loaders import this module
+(for the install hint), so this one must not import them.
 """
 
 from __future__ import annotations
 
 import os
-import re
 from pathlib import Path
 from typing import Any
 
@@ -33,58 +33,6 @@ TRAIN_INSTALL_HINT = (
 VIDEO_SUFFIXES = (".gif", ".mp4")
 MAX_TORCH_THREADS = 1024
 DEFAULT_EVAL_TORCH_THREADS = 1
-_VERSION_SUFFIX = re.compile(r"-v(\d+)$")
-
-
-def _registered(env_id: str) -> bool:
-    import gymnasium as gym
-
-    return env_id in gym.envs.registry
-
-
-def _current_version(env_id: str) -> str | None:
-    """The registered id with the same name and the highest version, if any (``…-v0`` → ``…-v1``)."""
-    import gymnasium as gym
-
-    base = _VERSION_SUFFIX.sub("", env_id)
-    versions = []
-    for other in gym.envs.registry:
-        match = _VERSION_SUFFIX.search(other)
-        if match and _VERSION_SUFFIX.sub("", other) == base:
-            versions.append((int(match.group(1)), other))
-    return max(versions)[1] if versions else None
-
-
-def check_model_env(policy_spec: Any, env_id: str, allow_mismatch: bool = False) -> str | None:
-    """``ValueError`` if the model ``policy_spec`` was trained on another env id than ``env_id``.
-
-    Scripted policies and models without a sidecar ``env_id`` pass.  With
-    ``allow_mismatch`` a mismatch is allowed and described by the returned
-    note (None when the ids agree).
-    """
-    if not isinstance(allow_mismatch, bool):
-        raise TypeError(f"allow_env_mismatch must be True or False, got {allow_mismatch!r}")
-    if not isinstance(policy_spec, str) or not policy_spec.endswith(".zip"):
-        return None
-    from .sb3_loading import read_sidecar
-
-    trained_on = read_sidecar(policy_spec).get("env_id")
-    if not isinstance(trained_on, str) or trained_on == env_id:
-        return None
-    note = f"model {policy_spec!r} was trained on {trained_on}, evaluated on {env_id}"
-    if allow_mismatch:
-        return note
-    if _registered(trained_on):
-        hint = f"evaluate it on --env {trained_on}, or pass --allow-env-mismatch to score it on {env_id}"
-    else:
-        current = _current_version(trained_on)
-        newer = f" (its current version is {current})" if current else ""
-        hint = (
-            f"{trained_on} is no longer registered{newer}: the v1 ids changed the dynamics (speed-governed motors, "
-            f"soft joint stops; README, Version history), so the model acts on a robot it never saw; pass "
-            f"--allow-env-mismatch to score it on {env_id} anyway"
-        )
-    raise ValueError(f"{note}: {hint}")
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -161,7 +109,6 @@ def set_torch_threads(threads: Any) -> None:
 __all__ = [
     "DEFAULT_EVAL_TORCH_THREADS",
     "TRAIN_INSTALL_HINT",
-    "check_model_env",
     "check_output_dir",
     "check_output_file",
     "check_video_path",

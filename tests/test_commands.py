@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from baselines import bench as policy_bench
 from spacecapture_env import bench
 
@@ -19,3 +21,42 @@ def test_policy_bench_times_every_call():
     times = policy_bench.predict_times("SpaceCapture-Paper-v1", "gjm", episodes=1)
     assert len(times) == 2400  # gjm does not capture the paper target: the full 120 s at 20 Hz
     assert (times > 0).all()
+
+
+# --------------------------------------------------------------------------- spacecapture benchmark
+SHORT_ID = "SpaceCapture-TestBenchmarkShort-v1"  # the paper's case cut to 5 s (100 decisions)
+
+
+@pytest.fixture
+def short_env_id():
+    import gymnasium as gym
+
+    import spacecapture_env
+
+    gym.register(SHORT_ID, entry_point=spacecapture_env.ENTRY_POINT, kwargs={"scenario": "paper", "time_limit_s": 5.0})
+    yield SHORT_ID
+    del gym.envs.registry[SHORT_ID]
+
+
+def test_benchmark_command_writes_its_table_json_and_figure(tmp_path, short_env_id, capsys):
+    from agents.cli import main
+
+    out = tmp_path / "bench"
+    argv = ["benchmark", "--episodes", "1", "--policies", "cpc", "zero", "--envs", short_env_id, "--jobs", "1"]
+    assert main([*argv, "--out", str(out)]) == 0
+    summary = json.loads((out / "benchmark.json").read_text())
+    assert summary["command"] == ["spacecapture", *argv, "--out", str(out)]
+    assert summary["episodes"] == 1 and summary["seed"] == 0
+    assert [(r["env_id"], r["policy"]) for r in summary["reports"]] == [(short_env_id, "cpc"), (short_env_id, "zero")]
+    for report in summary["reports"]:
+        assert report["seeds"] == [1_000_000] and len(report["per_episode"]) == 1
+        assert (
+            report["per_episode"][0]["steps"] == 100 and report["per_episode"][0]["termination_reason"] == "time limit"
+        )
+        assert report["aggregate"]["success_rate"]["mean"] == 0.0 and report["wall_time_s"] >= 0
+    table = (out / "benchmark.md").read_text()
+    assert table.startswith("Command: `spacecapture benchmark --episodes 1")
+    assert f"| {short_env_id} | cpc | 0 [0, 0] |" in table and f"| {short_env_id} | zero | 0 [0, 0] |" in table
+    assert (out / "success_rates.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert sorted(p.name for p in out.iterdir()) == ["benchmark.json", "benchmark.md", "success_rates.png"]
+    assert f"wrote {out / 'benchmark.json'}" in capsys.readouterr().out

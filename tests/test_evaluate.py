@@ -208,6 +208,28 @@ def test_run_episode_observers_see_the_reset_and_every_step():
     assert watched.metrics() == plain.metrics()  # an observer does not change the episode
 
 
+def test_demonstrations_are_episodes_of_the_evaluators_loop():
+    """agents.bc records the expert through run_episode's loop: same steps, return and actions."""
+    from agents.bc import collect_demonstrations, demonstration_seeds
+    from agents.rollout import EpisodeObserver
+
+    class Actions(EpisodeObserver):
+        def __init__(self):
+            self.actions = []
+
+        def on_step(self, step, action, obs, reward, info, done):
+            self.actions.append(np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0))
+
+    obs, actions, stats = collect_demonstrations(ENV_ID, 1, seed=2, frame_stack=1, env_kwargs=SHORT)
+    env = make_env(ENV_ID, SHORT)
+    logged = Actions()
+    result = run_episode(env, load_policy("cpc", env), demonstration_seeds(1, 2)[0], observers=[logged])
+    env.close()
+    assert stats["episode_steps"] == [result.steps] and stats["mean_return"] == result.episode_return
+    np.testing.assert_array_equal(actions, np.asarray(logged.actions))
+    assert obs.shape == (result.steps, 12)
+
+
 def test_episode_metrics_are_declared_once():
     import dataclasses
 
@@ -329,6 +351,64 @@ def test_cli_plot_and_video(tmp_path, capsys):
     printed = capsys.readouterr()
     assert "plan of episode 0" in printed.out and "rendezvous attitude" in printed.out
     assert "differs" not in printed.err
+
+
+def _count_resets(monkeypatch) -> list:
+    """Patch the env's reset to log each seed it is called with (every env the command makes)."""
+    from spacecapture_env.env import SpaceCaptureEnv
+
+    seeds = []
+    original = SpaceCaptureEnv.reset
+
+    def reset(self, *, seed=None, options=None):
+        seeds.append(seed)
+        return original(self, seed=seed, options=options)
+
+    monkeypatch.setattr(SpaceCaptureEnv, "reset", reset)
+    return seeds
+
+
+def test_cli_plot_and_video_record_episode_0_of_the_evaluation_itself(tmp_path, monkeypatch):
+    argv = ["evaluate", "--policy", "cpc", "--episodes", "2", "--no-progress", "--env-kwargs", json.dumps(SHORT)]
+    seeds = _count_resets(monkeypatch)
+    assert main([*argv, "--json", str(tmp_path / "plain.json")]) == 0
+    assert seeds == [1_000_000, 1_000_001]
+    seeds.clear()
+    recorded = [*argv, "--json", str(tmp_path / "recorded.json"), "--plot", str(tmp_path / "figs")]
+    assert main([*recorded, "--video", str(tmp_path / "episode.gif"), "--video-stride", "25"]) == 0
+    assert seeds == [1_000_000, 1_000_001]  # each episode once: episode 0 was recorded as it ran
+    plain, with_plot = (json.loads((tmp_path / name).read_text()) for name in ("plain.json", "recorded.json"))
+    assert with_plot["per_episode"] == plain["per_episode"] and with_plot["aggregate"] == plain["aggregate"]
+    assert (tmp_path / "figs" / "fig8.png").read_bytes().startswith(PNG_MAGIC)
+    assert (tmp_path / "episode.gif").read_bytes()[:6] == b"GIF89a"
+
+
+def test_evaluate_recorded_returns_the_evaluation_and_its_episode_0():
+    from agents.evaluate import evaluate_recorded
+
+    report, first = evaluate_recorded(
+        ENV_ID, "cpc", 2, env_kwargs=SHORT, progress=False, frame_stride=50, frame_size=(96, 64)
+    )
+    assert report == evaluate(ENV_ID, "cpc", 2, env_kwargs=SHORT, progress=False)
+    assert first.metrics() == report["per_episode"][0] and first.record.t.shape == (first.steps + 1,)
+    assert len(first.frames) == 3 and first.frames[0].shape == (64, 96, 3)  # steps 0, 50, 100 (the last)
+    with pytest.raises(ValueError, match="frame_size"):
+        evaluate_recorded(ENV_ID, "cpc", 1, env_kwargs=SHORT, progress=False, frame_stride=1, frame_size=(5, 5))
+    with pytest.raises(ValueError, match="frame_stride"):
+        evaluate_recorded(ENV_ID, "cpc", 1, env_kwargs=SHORT, progress=False, frame_stride=0)
+
+
+def test_frames_of_a_non_rendering_env_equal_those_of_an_rgb_array_env():
+    rendering = make_env(ENV_ID, SHORT, render_mode="rgb_array", render_size=(128, 96))
+    plain = make_env(ENV_ID, SHORT)
+    try:
+        drawn = run_episode(rendering, load_policy("cpc", rendering), 1_000_000, frame_stride=40)
+        filmed = run_episode(plain, load_policy("cpc", plain), 1_000_000, frame_stride=40, frame_size=(128, 96))
+    finally:
+        rendering.close()
+        plain.close()
+    assert drawn.metrics() == filmed.metrics() and len(drawn.frames) == len(filmed.frames) == 4
+    assert all(np.array_equal(a, b) for a, b in zip(drawn.frames, filmed.frames, strict=True))
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""The shipped learned models load and run through the evaluator, as a fresh clone would use them."""
+"""The shipped learned model loads and runs through the evaluator, as a fresh clone would use it."""
 
 from pathlib import Path
 
@@ -7,23 +7,29 @@ import numpy as np
 import pytest
 
 import spacecapture_env  # noqa: F401  (registers the ids)
-from agents.benchmark import pretrained_models
 from agents.evaluate import evaluate, load_policy
 from agents.sb3_loading import read_sidecar
 
-MODELS = pretrained_models()
-V0_MODELS = [m for m in MODELS if read_sidecar(m).get("env_id", "").endswith("-v0")]
+PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+MODELS = sorted(str(p) for p in PRETRAINED.glob("*.zip"))
+RECIPE = str(PRETRAINED / "ppo-recipe-Paper-Learn.zip")  # the one model shipped (README, Learned agents)
+SHORT = {"time_limit_s": 5.0}
+RANDOM_SHORTEST = {"time_limit_s": 85.0}  # the shortest episode a random-case id accepts
 
 
 def read_env(path):
     return str(read_sidecar(path).get("env_id", ""))
 
 
-@pytest.mark.skipif(not MODELS, reason="no shipped models in agents/pretrained")
+def test_only_the_recipe_model_is_shipped():
+    # The v0 PPO/SAC models scored 0 % and were withdrawn with v1's dynamics: none may come back unnoticed.
+    assert MODELS == [RECIPE]
+    assert all(not read_env(m).endswith("-v0") for m in MODELS)
+
+
 @pytest.mark.parametrize("path", MODELS, ids=[Path(p).stem for p in MODELS])
 def test_shipped_model_loads_and_acts(path):
-    # Each model on an env of its own interface: the recipe's on its learner's id, v0's on Case B.
-    env = gym.make("SpaceCapture-Paper-Learn-v1" if "-Learn-" in read_env(path) else "SpaceCapture-CaseB-v1")
+    env = gym.make(read_env(path))
     policy = load_policy(path, env)
     obs, _ = env.reset(seed=0)
     policy.reset()
@@ -34,25 +40,22 @@ def test_shipped_model_loads_and_acts(path):
     env.close()
 
 
-@pytest.mark.skipif(not V0_MODELS, reason="no shipped v0 models in agents/pretrained")
 def test_shipped_model_evaluates_like_the_expert():
-    short = {"time_limit_s": 5.0}
-    # The shipped models' sidecars name v0 ids (trained before v1's dynamics): scored on v1 only when asked.
+    # Scored on another env than its sidecar's only when asked (here one of the same interface).
     with pytest.raises(ValueError, match="--allow-env-mismatch"):
-        evaluate("SpaceCapture-Paper-v1", V0_MODELS[0], 1, env_kwargs=short, progress=False)
-    learned = evaluate(
-        "SpaceCapture-Paper-v1", V0_MODELS[0], 1, env_kwargs=short, progress=False, allow_env_mismatch=True
+        evaluate("SpaceCapture-CaseB-Learn-v1", RECIPE, 1, env_kwargs=SHORT, progress=False)
+    other = evaluate(
+        "SpaceCapture-CaseB-Learn-v1", RECIPE, 1, env_kwargs=RANDOM_SHORTEST, progress=False, allow_env_mismatch=True
     )
-    assert "trained on" in learned["env_mismatch"]
-    expert = evaluate("SpaceCapture-Paper-v1", "cpc", 1, env_kwargs=short, progress=False)
+    assert "trained on" in other["env_mismatch"]
+    learned = evaluate("SpaceCapture-Paper-Learn-v1", RECIPE, 1, env_kwargs=SHORT, progress=False)
+    assert learned["env_mismatch"] is None
+    expert = evaluate("SpaceCapture-Paper-Learn-v1", "cpc", 1, env_kwargs=SHORT, progress=False)
     assert learned["per_episode"][0].keys() == expert["per_episode"][0].keys()
 
 
 def test_benchmark_pairs_models_only_with_envs_of_their_interface():
     from agents.benchmark import serves
 
-    recipe = next(m for m in MODELS if "-Learn-" in read_env(m))
-    assert serves(recipe, "SpaceCapture-Paper-Learn-v1") and not serves(recipe, "SpaceCapture-CaseB-v1")
+    assert serves(RECIPE, "SpaceCapture-Paper-Learn-v1") and not serves(RECIPE, "SpaceCapture-CaseB-v1")
     assert serves("cpc", "SpaceCapture-Paper-Learn-v1") and serves("cpc", "SpaceCapture-CaseB-v1")
-    if V0_MODELS:
-        assert serves(V0_MODELS[0], "SpaceCapture-CaseB-v1") and not serves(V0_MODELS[0], "SpaceCapture-Paper-Learn-v1")

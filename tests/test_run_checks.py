@@ -2,6 +2,7 @@
 video formats, output paths checked up front, untracked defaults."""
 
 import json
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -11,12 +12,10 @@ import pytest
 
 import spacecapture_env
 from agents import plots
-from agents.benchmark import pretrained_models
 from agents.cli import DEFAULT_BENCHMARK_OUT, build_parser, main
-from agents.evaluate import evaluate, make_env
+from agents.evaluate import check_model_env, evaluate, make_env
 from agents.run_checks import (
     TRAIN_INSTALL_HINT,
-    check_model_env,
     check_output_dir,
     check_output_file,
     check_video_path,
@@ -25,9 +24,7 @@ from agents.run_checks import (
 from agents.time_limit import episode_steps, with_time_limit
 
 REPO = Path(__file__).resolve().parents[1]
-MODELS = pretrained_models()
-SHIPPED_V0 = next((m for m in MODELS if json.loads(Path(m).with_suffix(".json").read_text())["env_id"].endswith("-v0")),
-                  None)  # fmt: skip
+RECIPE = REPO / "agents" / "pretrained" / "ppo-recipe-Paper-Learn.zip"  # the shipped model
 UNREGISTERED_LIMIT_ID = "SpaceCapture-TestOwnLimit-v1"
 LONGER_S = 130.0  # beyond SpaceCapture-v1's registered 120 s
 RATE_HZ = spacecapture_env.DECISION_RATE_HZ
@@ -99,15 +96,25 @@ def test_with_time_limit_matches_a_registered_limit_to_time_limit_s_and_names_ba
 
 
 # --------------------------------------------------------------------------- (b) env mismatch
-@pytest.mark.skipif(SHIPPED_V0 is None, reason="no shipped model with a v0 sidecar")
-def test_a_v0_model_on_a_v1_env_needs_allow_env_mismatch(capsys):
+def _model_trained_on(folder: Path, env_id: str) -> str:
+    """The shipped model copied under ``folder`` with a sidecar naming ``env_id`` (a v0 id: as if trained on v0)."""
+    model = folder / "old.zip"
+    shutil.copyfile(RECIPE, model)
+    shutil.copyfile(RECIPE.with_name(RECIPE.stem + "_vecnormalize.json"), folder / "old_vecnormalize.json")
+    sidecar = json.loads(RECIPE.with_suffix(".json").read_text())
+    model.with_suffix(".json").write_text(json.dumps({**sidecar, "env_id": env_id}))
+    return str(model)
+
+
+def test_a_v0_model_on_a_v1_env_needs_allow_env_mismatch(tmp_path, capsys):
+    old = _model_trained_on(tmp_path, "SpaceCapture-Paper-Learn-v0")
     with pytest.raises(ValueError, match=r"no longer registered \(its current version is .*-v1\).*--allow-env-mis"):
-        check_model_env(SHIPPED_V0, "SpaceCapture-Paper-v1")
-    assert "trained on" in check_model_env(SHIPPED_V0, "SpaceCapture-Paper-v1", allow_mismatch=True)
+        check_model_env(old, "SpaceCapture-Paper-Learn-v1")
+    assert "trained on" in check_model_env(old, "SpaceCapture-Paper-Learn-v1", allow_mismatch=True)
     assert check_model_env("cpc", "SpaceCapture-Paper-v1") is None
     with pytest.raises(TypeError, match="allow_env_mismatch"):
-        check_model_env(SHIPPED_V0, "SpaceCapture-Paper-v1", allow_mismatch="yes")
-    args = ["evaluate", "--policy", SHIPPED_V0, "--env", "SpaceCapture-Paper-v1", "--episodes", "1",
+        check_model_env(old, "SpaceCapture-Paper-Learn-v1", allow_mismatch="yes")
+    args = ["evaluate", "--policy", old, "--env", "SpaceCapture-Paper-Learn-v1", "--episodes", "1",
             "--env-kwargs", '{"time_limit_s": 1.0}', "--no-progress"]  # fmt: skip
     with pytest.raises(SystemExit) as exc:
         main(args)

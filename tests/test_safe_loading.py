@@ -28,8 +28,8 @@ from agents.safe_yaml import MAX_YAML_BYTES, load_yaml
 from agents.train import load_hyperparams, parse_overrides, validate_hyperparams
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
-SOURCE = PRETRAINED / "ppo-Paper.zip"  # a shipped model with its sidecar and plain statistics
-ENV_ID = "SpaceCapture-Paper-v1"
+SOURCE = PRETRAINED / "ppo-recipe-Paper-Learn.zip"  # the shipped model with its sidecar and plain statistics
+ENV_ID = "SpaceCapture-Paper-Learn-v1"  # its env
 
 
 class _Payload:
@@ -95,7 +95,7 @@ def test_an_unknown_pickled_field_is_refused_unless_trusted(tmp_path, env, capsy
         load_policy(str(model), env)
     assert not marker.exists()
     with pytest.raises(SystemExit) as exc:
-        main(["evaluate", "--policy", str(model), "--episodes", "1", "--no-progress"])
+        main(["evaluate", "--policy", str(model), "--env", ENV_ID, "--episodes", "1", "--no-progress"])
     assert exc.value.code == 2 and "--trust-pickle" in capsys.readouterr().err
     assert not marker.exists()
     # The flag restores SB3's own loading, which runs the payload: the test above could fail.
@@ -148,7 +148,7 @@ def test_a_damaged_model_zip_is_a_clear_error(tmp_path, env, capsys, damage):
     with pytest.raises(ValueError, match="damaged"):
         read_model_data(model)
     with pytest.raises(SystemExit) as exc:
-        main(["evaluate", "--policy", str(model), "--episodes", "1", "--no-progress"])
+        main(["evaluate", "--policy", str(model), "--env", ENV_ID, "--episodes", "1", "--no-progress"])
     err = capsys.readouterr().err
     assert exc.value.code == 2 and "damaged" in err and "Traceback" not in err
 
@@ -172,7 +172,7 @@ def test_a_pickled_normalization_file_beside_a_model_runs_nothing(tmp_path, env,
         load_policy(str(model), env)
     assert not marker.exists()
     with pytest.raises(SystemExit) as exc:
-        main(["evaluate", "--policy", str(model), "--episodes", "1", "--no-progress"])
+        main(["evaluate", "--policy", str(model), "--env", ENV_ID, "--episodes", "1", "--no-progress"])
     assert exc.value.code == 2 and "--trust-pickle" in capsys.readouterr().err
     assert not marker.exists()
     with pytest.raises(AttributeError):  # the payload returns None, not a VecNormalize: it ran
@@ -188,7 +188,7 @@ def test_missing_statistics_of_a_normalized_model_is_an_error(tmp_path, env):
 
 def test_statistics_round_trip_and_damage(tmp_path):
     stats = read_normalization(stats_paths(SOURCE)[0])
-    assert stats["obs_rms"]["mean"].shape == (48,) and stats["norm_obs"] and stats["clip_obs"] == 10.0
+    assert stats["obs_rms"]["mean"].shape == (19,) and stats["norm_obs"] and stats["clip_obs"] == 10.0
     bad = tmp_path / "m_vecnormalize.json"
     text = stats_paths(SOURCE)[0].read_text()
     bad.write_text(text[: len(text) // 2])
@@ -312,3 +312,131 @@ def test_npz_replay_buffer_round_trip_refuses_pickles(tmp_path):
         load_replay_buffer(other, tmp_path / "buffer.pkl")
     assert not marker.exists()
     env.close()
+
+
+# --------------------------------------------------------------------------- sb3-contrib zips: TQC, RecurrentPPO
+CONTRIB_MODELS = {  # tiny models of each sb3-contrib algorithm, trained a few updates
+    "tqc": {"buffer_size": 200, "learning_starts": 16, "batch_size": 8,
+            "policy_kwargs": {"net_arch": [16], "n_quantiles": 5, "n_critics": 2}},
+    "ppo_lstm": {"n_steps": 16, "batch_size": 8, "n_epochs": 1,
+                 "policy_kwargs": {"net_arch": [16], "lstm_hidden_size": 8, "enable_critic_lstm": True}},
+}  # fmt: skip
+CONTRIB_STEPS = 32
+
+
+@pytest.fixture(scope="module")
+def contrib_models(tmp_path_factory):
+    """{algo: (model.zip with its sidecar, the model it was saved from)} for TQC and RecurrentPPO."""
+    from agents.algorithms import ALGORITHMS, algorithm_class
+    from agents.train import write_model
+
+    folder = tmp_path_factory.mktemp("contrib")
+    env = make_env(ENV_ID, {"time_limit_s": 2.0})
+    out = {}
+    for algo, kwargs in CONTRIB_MODELS.items():
+        policy = ALGORITHMS[algo].default_policy
+        model = algorithm_class(algo)(policy, env, device="cpu", seed=0, **kwargs)
+        model.learn(CONTRIB_STEPS)
+        path = folder / algo / "model.zip"
+        path.parent.mkdir()
+        write_model(model, None, path, {"algo": algo, "frame_stack": 1, "env_id": ENV_ID})
+        out[algo] = (path, model)
+    env.close()
+    return out
+
+
+def _copy_contrib(contrib_models, algo: str, folder: Path, sidecar: bool = True) -> Path:
+    source = contrib_models[algo][0]
+    path = folder / "model.zip"
+    shutil.copyfile(source, path)
+    if sidecar:
+        shutil.copyfile(source.with_suffix(".json"), folder / "model.json")
+    return path
+
+
+@pytest.mark.parametrize("algo", sorted(CONTRIB_MODELS))
+def test_a_contrib_model_loads_with_its_pickled_fields_replaced_not_run(tmp_path, env, contrib_models, algo):
+    marker = tmp_path / "marker"
+    path = _copy_contrib(contrib_models, algo, tmp_path)
+    with zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    replaced = {key: _serialized(_Payload(marker)) for key in ("lr_schedule", "_last_obs", "ep_info_buffer")}
+    if "target_entropy" in data:  # TQC's numpy value computed from "auto"
+        replaced["target_entropy"] = _serialized(_Payload(marker))
+    _rewrite_zip(path, replaced)
+    policy = load_policy(str(path), env)
+    assert not marker.exists() and policy.algo == algo
+    original = contrib_models[algo][1]
+    obs, _ = env.reset(seed=3)
+    state = expected_state = None
+    for step in range(5):  # the same actions as the model it was saved from, LSTM state carried on both sides
+        start = np.array([step == 0])
+        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True)
+        expected, expected_state = original.predict(obs, state=expected_state, episode_start=start, deterministic=True)
+        np.testing.assert_allclose(action, expected, rtol=0, atol=1e-6)
+        obs, *_ = env.step(action)
+    if algo == "tqc":
+        assert policy.model.target_entropy == -3.0  # −dim(action), what "auto" gave at training
+        assert policy.model.top_quantiles_to_drop_per_net == original.top_quantiles_to_drop_per_net
+    else:
+        assert policy.model.policy.lstm_actor.hidden_size == 8 and policy.model.policy.lstm_critic is not None
+
+
+@pytest.mark.parametrize("algo", sorted(CONTRIB_MODELS))
+def test_a_contrib_model_without_a_sidecar_is_recognized_by_its_policy_module(tmp_path, env, contrib_models, algo):
+    from agents.safe_load import guess_algo
+
+    path = _copy_contrib(contrib_models, algo, tmp_path, sidecar=False)
+    assert guess_algo(read_model_data(path)) == algo
+    assert load_policy(str(path), env).algo == algo
+
+
+@pytest.mark.parametrize("algo", sorted(CONTRIB_MODELS))
+def test_a_contrib_model_with_an_unknown_pickle_or_a_foreign_policy_is_refused(tmp_path, env, contrib_models, algo):
+    marker = tmp_path / "marker"
+    path = _copy_contrib(contrib_models, algo, tmp_path)
+    _rewrite_zip(path, {"evil": _serialized(_Payload(marker))})
+    with pytest.raises(PickleRefusedError, match=r"evil.*--trust-pickle"):
+        load_policy(str(path), env)
+    path = _copy_contrib(contrib_models, algo, tmp_path)
+    with zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    data["policy_class"]["__module__"] = "evil.policies"
+    _rewrite_zip(path, data)
+    with pytest.raises(PickleRefusedError, match="policy class"):
+        load_policy(str(path), env)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize(
+    ("algo", "key", "value", "match"),
+    [
+        ("tqc", "n_quantiles", 10**7, r"n_quantiles \(quantiles per critic\) must be an int in \[1, 4096\]"),
+        ("tqc", "n_critics", 10**4, r"n_critics \(critics\) must be an int in \[1, 16\]"),
+        ("ppo_lstm", "lstm_hidden_size", 10**8, r"lstm_hidden_size \(LSTM units\) must be an int in \[1, 4096\]"),
+        ("ppo_lstm", "n_lstm_layers", 10**3, r"n_lstm_layers \(LSTM layers\) must be an int in \[1, 16\]"),
+    ],
+)
+def test_oversized_contrib_networks_are_refused_up_front(tmp_path, env, contrib_models, algo, key, value, match):
+    path = _copy_contrib(contrib_models, algo, tmp_path)
+    with zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    data["policy_kwargs"][key] = value
+    _rewrite_zip(path, data)
+    with pytest.raises(ValueError, match=match):
+        load_policy(str(path), env)
+
+
+def test_the_algorithm_table_matches_the_installed_classes():
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    from agents.algorithms import ALGORITHMS, algorithm_class
+
+    for name, spec in ALGORITHMS.items():
+        cls = algorithm_class(name)
+        assert issubclass(cls, OffPolicyAlgorithm) == spec.off_policy, name
+        for alias in spec.policies:
+            policy = cls.policy_aliases[alias]
+            assert policy.__module__ == spec.policy_module, name  # what guess_algo reads from a zip
+            assert issubclass(policy, RecurrentActorCriticPolicy) == spec.recurrent, name
