@@ -1,9 +1,13 @@
-"""PPO from scratch on the learner's interface, with a tolerance curriculum and checkpoint selection.
+"""PPO on the learner's interface, from scratch or as a residual on cpc, with checkpoint selection.
 
-    python -m agents.capture_recipe --env SpaceCapture-Paper-Learn-v1 --seed 0 \\
+    spacecapture recipe --env SpaceCapture-Paper-Learn-v1 --seed 0 \\
         --timesteps 1000000 --run-dir runs/recipe-ppo-Paper-s0 [--resume]
+    spacecapture recipe --env SpaceCapture-CaseA-Learn-v1 --seed 0 --residual-on cpc \\
+        --timesteps 300000 --select-episodes 20 --run-dir runs/recipe-residual-CaseA-s0
 
-The recipe (measured in ``../shared`` notes of 2026-12-14 and re-run here):
+(``python -m agents.capture_recipe`` takes the same options.)
+
+The recipe (its measurements: ``results/learner/report.md``):
 
 * the learner's env (rate commands at 5 Hz, sub-step capture test, the
   expert's filter estimate in the observation — ``spacecapture_env.LEARNER_KWARGS``);
@@ -11,6 +15,10 @@ The recipe (measured in ``../shared`` notes of 2026-12-14 and re-run here):
   envs, one schedule shared by all (0.10 m → 0.05 → 0.02 → the strict 0.01 m,
   0.02 m/s);
 * PPO (:data:`PPO_KWARGS`), VecNormalize on observations and rewards;
+* expert-guided (``--residual-on cpc``): the agent's action is a correction
+  added to cpc's (:mod:`agents.residual`; observation ⊕ cpc's action in,
+  ``clip(cpc + scale · correction)`` out), trained on the strict test from
+  the start — no curriculum — since cpc already captures under it;
 * every ``--select-every`` steps a deterministic evaluation under the strict
   test on training-side seeds (:data:`SELECTION_SEED_BASE`, below the
   evaluation seeds), on an env without the curriculum, with the training
@@ -44,6 +52,8 @@ import spacecapture_env
 from spacecapture_env.curriculum import CurriculumSchedule, ToleranceCurriculum
 from spacecapture_env.io import atomic_write_bytes, atomic_write_text
 
+from .residual import DEFAULT_SCALE, RESIDUAL_EXPERTS, SCALE_RANGE, check_residual_settings
+
 PPO_KWARGS: dict[str, Any] = {
     "n_steps": 256,  # × 8 envs = 2048 samples per update ≈ 3.4 Paper episodes at 5 Hz
     "batch_size": 256,
@@ -67,14 +77,35 @@ TRAIN_SEED_STRIDE = 1_000  # vec env seeds: seed × stride + env index, far belo
 SELECTION_CSV_FIELDS = ("timesteps", "strict_successes", "episodes", "mean_closest_m", "stage", "wall_s", "best")
 
 
-def training_envs(env_id: str, seed: int, n_envs: int, schedule: CurriculumSchedule) -> Any:
-    """DummyVecEnv of curriculum-wrapped learner envs under VecNormalize (observations and rewards)."""
+def learner_env(env_id: str, residual: dict[str, Any] | None) -> gym.Env:
+    """The env the agent acts in: the learner's id, as a correction on the expert when ``residual`` is given."""
+    env = gym.make(env_id)
+    if residual is None:
+        return env
+    from agents.residual import ExpertResidualEnv
+
+    return ExpertResidualEnv(env, residual["expert"], residual["scale"])
+
+
+def training_envs(
+    env_id: str, seed: int, n_envs: int, schedule: CurriculumSchedule, residual: dict[str, Any] | None = None
+) -> Any:
+    """DummyVecEnv of learner envs under VecNormalize (observations and rewards).
+
+    From scratch each env carries the tolerance curriculum; a residual learner
+    trains on the strict test from the start (the expert already captures
+    under it, and a loose tolerance would end its episodes before the strict
+    capture the correction must learn to keep).
+    """
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     def make(i: int) -> Any:
         def thunk() -> gym.Env:
-            return Monitor(ToleranceCurriculum(gym.make(env_id), schedule), info_keywords=("is_success",))
+            env = learner_env(env_id, residual)
+            if residual is None:
+                env = ToleranceCurriculum(env, schedule)
+            return Monitor(env, info_keywords=("is_success",))
 
         return thunk
 
@@ -83,9 +114,11 @@ def training_envs(env_id: str, seed: int, n_envs: int, schedule: CurriculumSched
     return VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=PPO_KWARGS["gamma"], clip_obs=CLIP_OBS)
 
 
-def strict_selection(model: Any, vecnorm: Any, env_id: str, seeds: list[int]) -> tuple[int, float]:
+def strict_selection(
+    model: Any, vecnorm: Any, env_id: str, seeds: list[int], residual: dict[str, Any] | None = None
+) -> tuple[int, float]:
     """(strict captures, mean closest approach in m) of the deterministic policy on ``seeds``."""
-    env = gym.make(env_id)  # no curriculum: the benchmark's test
+    env = learner_env(env_id, residual)  # no curriculum: the benchmark's test
     mean, var = vecnorm.obs_rms.mean.copy(), vecnorm.obs_rms.var.copy()
     scale = 1.0 / np.sqrt(var + vecnorm.epsilon)
     successes, closest = 0, []
@@ -138,7 +171,7 @@ def _selection_callback(run: dict[str, Any]) -> Any:
 
 def _select(run: dict[str, Any], model: Any, timesteps: int) -> None:
     seeds = [run["selection_seed0"] + k for k in range(run["select_episodes"])]
-    wins, closest = strict_selection(model, run["vecnorm"], run["env_id"], seeds)
+    wins, closest = strict_selection(model, run["vecnorm"], run["env_id"], seeds, run["residual"])
     key = (wins, -closest)
     is_best = run["best_key"] is None or tuple(key) >= tuple(run["best_key"])
     sidecar = {**run["sidecar"], "timesteps": timesteps}
@@ -173,8 +206,8 @@ def _select(run: dict[str, Any], model: Any, timesteps: int) -> None:
           f"{'  best' if is_best else ''}", flush=True)  # fmt: skip
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_recipe_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the recipe (``python -m agents.capture_recipe`` and ``spacecapture recipe``)."""
     learner_ids = sorted(spacecapture_env.LEARNER_ENV_IDS)
     parser.add_argument("--env", default="SpaceCapture-Paper-Learn-v1", choices=learner_ids)
     parser.add_argument("--seed", type=int, default=0)
@@ -183,11 +216,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--select-every", type=int, default=25_000)
     parser.add_argument("--select-episodes", type=int, default=5)
     parser.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    parser.add_argument("--residual-on", choices=RESIDUAL_EXPERTS, default=None,
+                        help="learn a correction added to this scripted expert's action (expert-guided)")  # fmt: skip
+    parser.add_argument("--residual-scale", type=float, default=DEFAULT_SCALE,
+                        help=f"correction scale in action units, [{SCALE_RANGE[0]}, {SCALE_RANGE[1]}] "
+                             f"(default: {DEFAULT_SCALE})")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.capture_recipe``: parse ``argv`` and run the recipe."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_recipe_arguments(parser)
     args = parser.parse_args(argv)
+    command = ["python", "-m", "agents.capture_recipe", *(argv if argv is not None else sys.argv[1:])]
+    return run_recipe(args, parser, command)
+
+
+def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, command: list[str]) -> int:
+    """Train (or ``--resume``) one recipe run; ``command`` is recorded in the model sidecars."""
     if not 0 <= args.seed < SELECTION_SEED_BASE // SELECTION_SEED_STRIDE:
         parser.error(f"--seed must lie in [0, {SELECTION_SEED_BASE // SELECTION_SEED_STRIDE - 1}]")
     if args.timesteps < 1 or args.select_every < 1 or not 1 <= args.select_episodes <= SELECTION_SEED_STRIDE:
         parser.error("--timesteps and --select-every must be ≥ 1, --select-episodes in [1, 10000]")
+    residual = None
+    if args.residual_on is not None:
+        try:
+            expert, scale = check_residual_settings(args.residual_on, args.residual_scale)
+        except ValueError as exc:
+            parser.error(f"--residual-scale: {exc}")
+        residual = {"expert": expert, "scale": scale}
 
     import torch
     from stable_baselines3 import PPO
@@ -204,8 +261,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"{str(run_dir)!r} holds a run already; pass --resume to continue it")
     run_dir.mkdir(parents=True, exist_ok=True)
     schedule = CurriculumSchedule()
-    vecnorm = training_envs(args.env, args.seed, N_ENVS, schedule)
-    command = ["python", "-m", "agents.capture_recipe", *(argv if argv is not None else sys.argv[1:])]
+    vecnorm = training_envs(args.env, args.seed, N_ENVS, schedule, residual)
     run: dict[str, Any] = {
         "dir": run_dir,
         "env_id": args.env,
@@ -219,7 +275,9 @@ def main(argv: list[str] | None = None) -> int:
         "rows": [],
         "wall_before": 0.0,
         "last_selected": None,
+        "residual": residual,
         "sidecar": {"algo": "ppo", "frame_stack": 1, "env_id": args.env, "vecnormalize": True, "seed": args.seed,
+                    **({"residual": residual} if residual else {}),
                     "recipe": "agents.capture_recipe", "command": command},
     }  # fmt: skip
     policy_kwargs = {"net_arch": {"pi": NET_ARCH, "vf": NET_ARCH}, "activation_fn": torch.nn.Tanh,

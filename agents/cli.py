@@ -56,12 +56,14 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: %(default)s)",
     )
     parser.add_argument("--json", metavar="FILE", default=None, help="write the full report (per episode too) as JSON")
-    parser.add_argument("--plot", metavar="DIR", default=None, help="record episode 0, write fig6/fig7/fig8.png here")
+    parser.add_argument(
+        "--plot", metavar="DIR", default=None, help="record episode 0 of the evaluation, write fig6/fig7/fig8.png here"
+    )
     parser.add_argument(
         "--video",
         metavar="FILE",
         default=None,
-        help="re-run episode 0 rendered and write it as FILE.gif or FILE.mp4 (MP4 needs imageio-ffmpeg)",
+        help="film episode 0 of the evaluation and write it as FILE.gif or FILE.mp4 (MP4 needs imageio-ffmpeg)",
     )
     parser.add_argument(
         "--video-fps", type=positive_float, default=20.0, help="animation frame rate, frames/s (default: %(default)s)"
@@ -119,7 +121,7 @@ def _frame_stride(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, A
 def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``spacecapture evaluate``: evaluate, print the report, optionally write JSON, figures and an animation."""
     from .eval_report import format_report, report_json
-    from .evaluate import evaluate, make_env, record_episode, validate_arguments
+    from .evaluate import evaluate, evaluate_recorded, make_env, validate_arguments
     from .run_checks import check_output_dir, check_output_file, check_video_path, set_torch_threads
 
     try:
@@ -137,19 +139,26 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
         parser.error(str(exc))
 
     command = list(getattr(args, "argv", None) or sys.argv)
+    options = {
+        "seed": args.seed,
+        "env_kwargs": args.env_kwargs,
+        "progress": not args.no_progress,
+        "command": command,
+        "trust_pickle": args.trust_pickle,
+        "allow_env_mismatch": args.allow_env_mismatch,
+    }
+    # --plot/--video record episode 0 while the evaluation runs it: no episode runs twice.
+    recording = args.plot is not None or args.video is not None
+    stride = _frame_stride(args, args.env, args.env_kwargs) if args.video is not None else None
     try:
         # A damaged, refused or mismatched model is a ValueError naming the file: a usage error, not a traceback.
-        report = evaluate(
-            args.env,
-            args.policy,
-            args.episodes,
-            seed=args.seed,
-            env_kwargs=args.env_kwargs,
-            progress=not args.no_progress,
-            command=command,
-            trust_pickle=args.trust_pickle,
-            allow_env_mismatch=args.allow_env_mismatch,
-        )
+        if recording:
+            size = (VIDEO_SIZE, VIDEO_SIZE) if args.video is not None else None
+            report, episode = evaluate_recorded(
+                args.env, args.policy, args.episodes, frame_stride=stride, frame_size=size, **options
+            )
+        else:
+            report, episode = evaluate(args.env, args.policy, args.episodes, **options), None
     except ValueError as exc:
         parser.error(str(exc))
     if report["env_mismatch"]:
@@ -161,28 +170,9 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
         atomic_write_text(args.json, report_json(report))
         print(f"\nwrote {args.json}")
 
-    if args.plot is not None or args.video is not None:
+    if episode is not None:
         from . import plots
 
-        stride = _frame_stride(args, args.env, args.env_kwargs) if args.video is not None else 1
-        size = (VIDEO_SIZE, VIDEO_SIZE) if args.video is not None else None
-        episode = record_episode(
-            args.env,
-            args.policy,
-            seed=args.seed,
-            index=0,
-            env_kwargs=args.env_kwargs,
-            render=args.video is not None,
-            frame_stride=stride,
-            render_size=size,
-            trust_pickle=args.trust_pickle,
-            allow_env_mismatch=args.allow_env_mismatch,
-        )
-        first = report["per_episode"][0]
-        again = episode.metrics()
-        if again != first:
-            differing = sorted(k for k in first if first[k] != again.get(k))
-            print(f"warning: the re-run of episode 0 differs from the evaluation in {differing}", file=sys.stderr)
         if args.plot is not None:
             folder = Path(args.plot)
             assert episode.record is not None
@@ -206,7 +196,6 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--episodes", type=positive_int, default=100, help="episodes per (policy, env) (default: 100)")
     parser.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES), help="scripted policies or model zips")
-    parser.add_argument("--no-pretrained", action="store_true", help="leave out the shipped learned models")
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), help="env ids (default: the four case envs)")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed block (default: 0)")
     parser.add_argument("--jobs", type=positive_int, default=2, help="worker processes (default: 2)")
@@ -223,7 +212,7 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     """``spacecapture benchmark``: the whole comparison table."""
-    from .benchmark import markdown_table, pretrained_models, run_benchmark, run_learned
+    from .benchmark import markdown_table, run_benchmark, run_learned
 
     if args.no_scripted and args.runs is None:
         parser.error("--no-scripted needs --runs")
@@ -236,9 +225,10 @@ def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentPar
     except ValueError as exc:
         parser.error(str(exc))
     if not args.no_scripted:
-        policies = list(args.policies) + ([] if args.no_pretrained else pretrained_models())
         try:
-            reports = run_benchmark(args.episodes, policies, args.envs, args.out, args.jobs, args.seed, args.argv)
+            reports = run_benchmark(
+                args.episodes, list(args.policies), args.envs, args.out, args.jobs, args.seed, args.argv
+            )
         except ValueError as exc:
             parser.error(str(exc))
         print(markdown_table(reports))
@@ -268,6 +258,21 @@ def run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     return run_train_command(args, parser)
 
 
+# --------------------------------------------------------------------------- recipe
+def add_recipe_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``spacecapture recipe`` (defined in :mod:`agents.capture_recipe`)."""
+    from .capture_recipe import add_recipe_arguments as add
+
+    add(parser)
+
+
+def run_recipe_command(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``spacecapture recipe``: PPO on the learner's interface, from scratch or as a residual on cpc."""
+    from .capture_recipe import run_recipe
+
+    return run_recipe(args, parser, list(args.argv))
+
+
 # --------------------------------------------------------------------------- entry point
 AddArguments = Callable[[argparse.ArgumentParser], None]
 Run = Callable[[argparse.Namespace, argparse.ArgumentParser], int]
@@ -287,6 +292,12 @@ SUBCOMMANDS: dict[str, tuple[str, AddArguments, Run]] = {
         "train PPO, SAC or TD3 on a SpaceCapture env into a run directory with checkpoints and evaluations",
         add_train_arguments,
         run_train,
+    ),
+    "recipe": (
+        "train PPO on a learner's env id with the capture recipe (curriculum, checkpoint selection), "
+        "from scratch or as a residual on cpc (--residual-on cpc)",
+        add_recipe_arguments,
+        run_recipe_command,
     ),
 }
 

@@ -47,6 +47,19 @@ def read_report(path: Path) -> dict[str, Any]:
     return report
 
 
+def run_kind(run_dir: Path) -> str:
+    """The run's kind ("PPO recipe" from scratch, or "PPO residual on <expert> ..."), from its best.json."""
+    path = run_dir / "best.json"
+    try:
+        sidecar = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    except ValueError:
+        raise ValueError(f"--runs: {str(path)!r} is not valid JSON") from None
+    residual = sidecar.get("residual") if isinstance(sidecar, dict) else None
+    if isinstance(residual, dict):
+        return f"PPO residual on {residual.get('expert')} (scale {residual.get('scale')})"
+    return "PPO recipe"
+
+
 def steps_to_target(rows: list[dict[str, float]]) -> float | None:
     """First selection evaluation whose strict success reaches :data:`TARGET_SUCCESS` (steps), or None."""
     for row in rows:
@@ -99,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
         ttc = report["aggregate"]["time_to_capture"]["mean"]
         reach = steps_to_target(rows)
         lines.append(
-            f"| PPO recipe, {run_dir.name} | {int(best['timesteps']) if best else '–'} of {int(rows[-1]['timesteps'])} "
+            f"| {run_kind(run_dir)}, {run_dir.name} | {int(best['timesteps']) if best else '–'} "
+            f"of {int(rows[-1]['timesteps'])} "
             f"| {mean:.0f} [{lo:.0f}, {hi:.0f}] | {_outcomes(report)} | {ttc:.1f} | "
             f"{int(reach) if reach is not None else 'not reached'} |"
         )
@@ -134,12 +148,15 @@ def _plot(runs: list[Path], selections: list[list[dict[str, float]]], expert_rat
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for run_dir, rows in zip(runs, selections, strict=True):
+        style = "-" if run_kind(run_dir) == "PPO recipe" else ":"  # dotted: expert-guided
+        episodes = int(rows[0]["episodes"]) if rows else 0
         ax.plot([r["timesteps"] for r in rows], [100 * r["strict_successes"] / r["episodes"] for r in rows],
-                marker="o", markersize=3, label=run_dir.name)  # fmt: skip
+                style, marker="o", markersize=3, label=f"{run_dir.name} ({episodes} ep.)")  # fmt: skip
     ax.axhline(100 * expert_rate, color="k", linestyle="--", label="cpc (expert), 100 evaluation episodes")
     ax.set_xlabel("environment steps (5 Hz decisions)")
     ax.set_ylabel("strict success, selection evaluation (%)")
-    ax.set_title("PPO from scratch, tolerance curriculum: strict selection evaluations (5 episodes each)", fontsize=9)
+    ax.set_title("strict selection evaluations on training-side seeds (solid: from scratch, dotted: residual)",
+                 fontsize=9)  # fmt: skip
     ax.legend(fontsize=8)
     buffer = io.BytesIO()
     fig.tight_layout()

@@ -2,10 +2,11 @@
 
 Beside ``<model>.zip``:
 
-* ``<model>.json`` — the sidecar: ``{"algo": "ppo" | "sac" | "td3" | "a2c" |
-  "ddpg", "frame_stack": k, "vecnormalize": true | false, "env_id": ...}`` (all
-  optional).  Without ``algo`` the algorithm is read from the zip's plain
-  ``data`` (the policy class's module name), else PPO, SAC and TD3 are tried.
+* ``<model>.json`` — the sidecar: ``{"algo": "ppo" | "sac" | "td3" | "tqc" |
+  "ppo_lstm" | "a2c" | "ddpg", "frame_stack": k, "vecnormalize": true | false,
+  "env_id": ...}`` (all optional; :mod:`agents.algorithms`).  Without ``algo``
+  the algorithm is read from the zip's plain ``data`` (the policy class's
+  module name), else the algorithms ``spacecapture train`` writes are tried.
 * ``<model>_vecnormalize.json`` — VecNormalize statistics in the plain format
   of :mod:`agents.normalization`.  The old pickled ``<model>_vecnormalize.pkl``
   is refused unless ``trust_pickle``.  A sidecar with ``"vecnormalize": true``
@@ -25,11 +26,12 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from .algorithms import ALGORITHM_NAMES, TRY_ORDER
 from .normalization import read_normalization, read_pickled_normalization, stats_paths
 from .safe_load import PickleRefusedError, guess_algo, load_sb3_model, read_model_data, sb3_classes
 
-SB3_ALGORITHMS = ("ppo", "sac", "td3", "a2c", "ddpg")
-SB3_TRY_ORDER = ("ppo", "sac", "td3")  # tried in turn when neither the sidecar nor the zip names the algorithm
+SB3_ALGORITHMS = ALGORITHM_NAMES  # agents.algorithms: Stable-Baselines3's and sb3-contrib's TQC, RecurrentPPO
+SB3_TRY_ORDER = TRY_ORDER  # tried in turn when neither the sidecar nor the zip names the algorithm
 MAX_SIDECAR_BYTES = 1 << 20  # the sidecar is a few hundred bytes
 
 
@@ -103,6 +105,16 @@ def _spaces_env(meta: dict[str, Any]) -> gym.Env:
         return make_env(env_id)
 
 
+def _residual_spaces_env(env: gym.Env, settings: Any) -> gym.Env:
+    """``env`` as the residual learner saw it (observation ⊕ expert action), for the model's spaces."""
+    from .residual import ExpertResidualEnv, check_residual_settings
+
+    if not isinstance(settings, dict):
+        raise ValueError(f"policy: sidecar 'residual' must be an object with 'expert' and 'scale', got {settings!r}")
+    expert, scale = check_residual_settings(settings.get("expert"), settings.get("scale"))
+    return ExpertResidualEnv(env, expert, scale)
+
+
 def _normalization(path: Path, meta: dict[str, Any], trust_pickle: bool) -> dict[str, Any]:
     json_path, pkl_path = stats_paths(path)
     if json_path.is_file():
@@ -152,10 +164,14 @@ def load_sb3_policy(model_path: str | Path, env: gym.Env | None = None, trust_pi
     data = read_model_data(path)
     stats = _normalization(path, meta, trust_pickle)
     spaces_env = env if env is not None else _spaces_env(meta)
+    residual = meta.get("residual")
     try:
-        _check_frame_stack(data, spaces_env, int(frame_stack))
-        obs_space = stacked_observation_space(spaces_env.observation_space, int(frame_stack))
+        # A residual model's input is the env's observation followed by the expert's action.
+        model_env = spaces_env if residual is None else _residual_spaces_env(spaces_env, residual)
+        _check_frame_stack(data, model_env, int(frame_stack))
+        obs_space = stacked_observation_space(model_env.observation_space, int(frame_stack))
         act_space = spaces_env.action_space
+        policy_env = None if residual is None else spaces_env.unwrapped
     finally:
         if env is None:
             spaces_env.close()
@@ -185,6 +201,10 @@ def load_sb3_policy(model_path: str | Path, env: gym.Env | None = None, trust_pi
     if model is None:
         raise ValueError(f"policy: {str(path)!r} loads with none of {order}: " + "; ".join(errors))
     policy = SB3Policy(model, str(algo), frame_stack=int(frame_stack), source=str(path), **stats)
+    if residual is not None:
+        from .residual import wrap_residual
+
+        policy = wrap_residual(policy, residual, policy_env)
     if env is not None:
         check_spaces(policy, env)
     return policy

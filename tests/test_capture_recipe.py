@@ -1,0 +1,72 @@
+"""The capture recipe's run folder: checkpoints, selection log, resume, residual sidecar, bad options."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from agents import capture_recipe
+from agents.cli import main as cli_main
+
+ENV_ID = "SpaceCapture-Paper-Learn-v1"
+ONE_UPDATE = capture_recipe.N_ENVS * capture_recipe.PPO_KWARGS["n_steps"]  # the smallest run that learns
+
+
+def _rows(run_dir) -> list[dict[str, str]]:
+    with open(run_dir / "selection.csv", encoding="utf-8") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("residual", [False, True])
+def test_run_folder_resume_and_evaluator(tmp_path, residual: bool) -> None:
+    from agents.residual import ResidualPolicy
+    from agents.sb3_loading import load_sb3_policy
+
+    run_dir = tmp_path / "run"
+    args = ["recipe", "--env", ENV_ID, "--seed", "1", "--timesteps", str(ONE_UPDATE), "--select-every",
+            str(ONE_UPDATE), "--select-episodes", "1", "--run-dir", str(run_dir)]  # fmt: skip
+    if residual:
+        args += ["--residual-on", "cpc", "--residual-scale", "0.3"]
+    assert cli_main(args) == 0
+    for name in ("best", "latest"):
+        for suffix in (".zip", ".json", "_vecnormalize.json"):
+            assert (run_dir / f"{name}{suffix}").is_file()
+    assert [int(r["timesteps"]) for r in _rows(run_dir)] == [ONE_UPDATE]
+    sidecar = json.loads((run_dir / "best.json").read_text())
+    assert sidecar["env_id"] == ENV_ID and sidecar["command"][:2] == ["spacecapture", "recipe"]
+    assert sidecar.get("residual") == ({"expert": "cpc", "scale": 0.3} if residual else None)
+
+    with pytest.raises(SystemExit) as exc:  # a folder holding a run is never overwritten silently
+        cli_main(args)
+    assert exc.value.code == 2
+    resumed = [*args, "--timesteps", str(2 * ONE_UPDATE), "--resume"]  # the last --timesteps wins
+    assert cli_main(resumed) == 0
+    assert [int(r["timesteps"]) for r in _rows(run_dir)] == [ONE_UPDATE, 2 * ONE_UPDATE]
+    assert json.loads((run_dir / "state.json").read_text())["timesteps"] == 2 * ONE_UPDATE
+
+    import gymnasium as gym
+
+    policy = load_sb3_policy(run_dir / "best.zip", gym.make(ENV_ID))
+    assert isinstance(policy, ResidualPolicy) == residual
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [["--seed", "-1"], ["--seed", "50"], ["--timesteps", "0"], ["--select-episodes", "0"],
+     ["--residual-on", "cpc", "--residual-scale", "2"], ["--residual-on", "zero"], ["--env", "SpaceCapture-Paper-v1"]],
+)  # fmt: skip
+def test_bad_options_exit_2_naming_the_option(tmp_path, capsys, bad: list[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        cli_main(["recipe", "--run-dir", str(tmp_path / "run"), *bad])
+    assert exc.value.code == 2
+    assert bad[-2].lstrip("-").split("-")[0] in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
+def test_resume_without_a_run_is_refused(tmp_path, capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        cli_main(["recipe", "--run-dir", str(tmp_path / "run"), "--resume"])
+    assert exc.value.code == 2
+    assert "state.json" in capsys.readouterr().err
