@@ -70,3 +70,20 @@ def test_resume_without_a_run_is_refused(tmp_path, capsys) -> None:
         cli_main(["recipe", "--run-dir", str(tmp_path / "run"), "--resume"])
     assert exc.value.code == 2
     assert "state.json" in capsys.readouterr().err
+
+
+def test_a_seed_reproduces_its_run(tmp_path) -> None:
+    """The same command twice gives the same weights and selection log (what "reproduce a shipped model" rests on)."""
+    import zipfile
+
+    logs, weights = [], []
+    for k in range(2):
+        run_dir = tmp_path / f"run{k}"
+        args = ["recipe", "--env", ENV_ID, "--seed", "3", "--timesteps", str(ONE_UPDATE), "--select-every",
+                str(ONE_UPDATE), "--select-episodes", "1", "--run-dir", str(run_dir)]  # fmt: skip
+        assert cli_main(args) == 0
+        logs.append([{k: v for k, v in row.items() if k != "wall_s"} for row in _rows(run_dir)])
+        with zipfile.ZipFile(run_dir / "latest.zip") as archive:
+            weights.append(archive.read("policy.pth"))
+    assert logs[0] == logs[1]
+    assert weights[0] == weights[1]
