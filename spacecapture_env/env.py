@@ -1,9 +1,14 @@
-"""The SpaceCapture Gymnasium environment: a junction of world, robot, sensors and task."""
+"""The SpaceCapture Gymnasium environment: a junction of world, robot, sensors and task.
+
+Each job has its own module; the env wires them: :mod:`.arguments` checks its keywords,
+:mod:`.scenario` poses each episode, :mod:`.world` runs the physics one decision at a time
+(:mod:`.decision`), :mod:`.robot` applies actions, :mod:`.sensors` and :mod:`.observation` make
+observations, :mod:`.task` rewards and ends episodes, :mod:`.info` reports, :mod:`.rendering` draws.
+"""
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -11,48 +16,34 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .config import InputTypeError, check_choice, check_range, from_mapping, reject_unknown_keys, short_repr
-from .estimation import TargetEstimator
+from .arguments import RESET_OPTION_KEYS, check_capture_test, check_reset_options, check_seed, resolve_arguments
+from .decision import CAPTURE_CHECKS, SUBSTEP_GATE_SPEED_M_S, gap, move_target, substep_event, substep_gate_open
+from .info import step_info
 from .kinematics import VirtualManipulator
-from .observation import OBS_MODES, EstimateObservation, GoalObservation, SensorObservation
+from .observation import GoalObservation, make_observation
 from .params import ActuatorLimits, RobotParams, SensorNoise
-from .robot import CONTROL_MODES, SpaceRobot, validate_action
+from .robot import SpaceRobot, validate_action
 from .scenario import (
-    CLOSEST_APPROACH_TIME_S,
-    END_MARGIN_S,
-    PAPER_SCENARIO,
+    SCENARIO_MODES,
+    TURN_TORQUE_SHARE,
     Scenario,
+    balancing_wheel_momentum,
     check_sampling_feasible,
+    fastest_turn_time,
     parse_scenario,
-    sample_case,
-    sample_random,
+    sample_scenario,
 )
 from .sensors import Sensors
-from .soundness import PhysicsGuard, check_integrable
+from .soundness import PhysicsGuard
 from .target import TargetMotion
-from .task import REWARD_MODES, CaptureTask, RewardWeights
+from .task import CaptureTask, RewardWeights
 from .world import RobotWorld
 
-SCENARIO_MODES = ("paper", "A", "B", "C", "D", "random")
-CAPTURE_CHECKS = ("decision", "substep")
-# Capture within one decision needs the gap closed at a relative speed below this (m/s): far beyond
-# the arm's reach at its speed limits (≈ 0.5 m/s) plus the fastest target (0.08 m/s).  Farther away,
-# a decision cannot end in a capture, so its sub-steps run without the per-sub-step test.
-SUBSTEP_GATE_SPEED_M_S = 1.5
-
-
-def check_seed(seed: object) -> int | None:
-    """``None`` or a non-negative integer (numpy integers included) as a plain int; else a clear error."""
-    if seed is None:
-        return None
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise InputTypeError(f"reset seed must be None or a non-negative integer, got {short_repr(seed)}")
-    if int(seed) < 0:  # numpy's SeedSequence takes any non-negative int, however large
-        raise ValueError(f"reset seed={short_repr(seed)} is outside the allowed range [0, inf)")
-    return int(seed)
-RESET_OPTION_KEYS = ("scenario",)
 PATH_PREVIEW_STEP_S = 0.5  # sampling of the nominal target path (case test and drawing)
-TURN_TORQUE_SHARE = 2.0 / 3.0  # samplers budget base turns at this share of the wheel torque
+
+# The names this module has always offered, wherever each now lives.
+__all__ = ["CAPTURE_CHECKS", "PATH_PREVIEW_STEP_S", "RESET_OPTION_KEYS", "SCENARIO_MODES", "SUBSTEP_GATE_SPEED_M_S"]
+__all__ += ["TURN_TORQUE_SHARE", "SpaceCaptureEnv", "check_seed"]
 
 
 class SpaceCaptureEnv(gym.Env):
@@ -246,71 +237,49 @@ class SpaceCaptureEnv(gym.Env):
         obs_mode: str = "sensors",
         capture_check: str = "decision",
     ) -> None:
-        from .rendering import check_render_size  # rendering.py imports pygame only inside Renderer
-
-        # Each check returns the value as a float (or the choice itself): only checked values are used below.
-        own = "SpaceCaptureEnv"
-        decision_rate_hz = check_range(own, "decision_rate_hz", decision_rate_hz, 1.0, 100.0, "Hz")
-        physics_substep_s = check_range(own, "physics_substep_s", physics_substep_s, 1e-4, 0.01, "s")
-        time_limit_s = check_range(own, "time_limit_s", time_limit_s, 1.0, 3600.0, "s")
-        capture_tolerance_m = check_range(own, "capture_tolerance_m", capture_tolerance_m, 1e-4, 0.5, "m")
-        capture_speed_max_m_s = check_range(own, "capture_speed_max_m_s", capture_speed_max_m_s, 1e-4, 1.0, "m/s")
-        target_radius_m = check_range(own, "target_radius_m", target_radius_m, 0.005, 0.5, "m")
-        control_mode = check_choice(own, "control_mode", control_mode, CONTROL_MODES)
-        reward_mode = check_choice(own, "reward_mode", reward_mode, REWARD_MODES)
-        self.obs_mode = check_choice(own, "obs_mode", obs_mode, OBS_MODES)
-        self.capture_check = check_choice(own, "capture_check", capture_check, CAPTURE_CHECKS)
-        if render_mode is not None:
-            check_choice(own, "render_mode", render_mode, tuple(self.metadata["render_modes"]))
-        if isinstance(scenario, str):
-            check_choice(own, "scenario", scenario, SCENARIO_MODES)
-        elif not isinstance(scenario, Mapping):
-            raise InputTypeError(
-                f"{own}.scenario must be one of {SCENARIO_MODES} or a scenario dict, got "
-                f"{type(scenario).__name__} {short_repr(scenario)}"
-            )
-        self.metadata = {"render_modes": ["human", "rgb_array"], "render_fps": decision_rate_hz}
-        self.render_mode = render_mode
-        self.render_size = check_render_size(render_size)
-
-        self.robot_params = from_mapping(RobotParams, robot, "robot")
-        self.limits = from_mapping(ActuatorLimits, limits, "limits")
-        self.noise = from_mapping(SensorNoise, sensor_noise, "sensor_noise")
-        self.reward_weights = from_mapping(RewardWeights, reward_weights, "reward_weights")
-        self.decision_rate = float(decision_rate_hz)
-        self.decision_period = 1.0 / decision_rate_hz
-        self.time_limit_s = float(time_limit_s)
-        self.target_radius = float(target_radius_m)
+        args = resolve_arguments(
+            scenario=scenario,
+            control_mode=control_mode,
+            decision_rate_hz=decision_rate_hz,
+            physics_substep_s=physics_substep_s,
+            time_limit_s=time_limit_s,
+            capture_tolerance_m=capture_tolerance_m,
+            capture_speed_max_m_s=capture_speed_max_m_s,
+            target_radius_m=target_radius_m,
+            reward_mode=reward_mode,
+            reward_weights=reward_weights,
+            robot=robot,
+            limits=limits,
+            sensor_noise=sensor_noise,
+            render_mode=render_mode,
+            render_size=render_size,
+            obs_mode=obs_mode,
+            capture_check=capture_check,
+            render_modes=tuple(self.metadata["render_modes"]),
+        )
+        self.obs_mode, self.capture_check, self.control_mode = args.obs_mode, args.capture_check, args.control_mode
+        self.metadata = {"render_modes": ["human", "rgb_array"], "render_fps": args.decision_rate_hz}
+        self.render_mode, self.render_size = args.render_mode, args.render_size
+        self.robot_params, self.limits, self.noise = args.robot_params, args.limits, args.sensor_noise
+        self.reward_weights = args.reward_weights
+        self.decision_rate = float(args.decision_rate_hz)
+        self.decision_period = 1.0 / args.decision_rate_hz
+        self.time_limit_s = float(args.time_limit_s)
+        self.target_radius = float(args.target_radius_m)
         self.vm = VirtualManipulator.from_params(self.robot_params)
-
-        if isinstance(scenario, str):
-            if scenario not in SCENARIO_MODES:
-                raise ValueError(f"scenario must be a dict or one of {SCENARIO_MODES}, got {scenario!r}")
-            self._scenario_mode = scenario
-            self._fixed_scenario = parse_scenario(PAPER_SCENARIO, self.limits, "paper") if scenario == "paper" else None
-            shortest = CLOSEST_APPROACH_TIME_S[0] + END_MARGIN_S  # the samplers' window must fit in the episode
-            if scenario in ("A", "B", "C", "random") and time_limit_s < shortest:
-                raise ValueError(
-                    f"SpaceCaptureEnv.time_limit_s={time_limit_s!r} is too short for scenario {scenario!r}: "
-                    f"random scenarios need at least {shortest:g} s"
-                )
-        else:
-            self._scenario_mode = "fixed"
-            self._fixed_scenario = parse_scenario(scenario, self.limits)
-
-        self.physics_substep = float(physics_substep_s)
-        check_integrable(self.robot_params, self.limits, self.physics_substep)
+        self._scenario_mode, self._fixed_scenario = args.scenario_mode, args.fixed_scenario
+        self.physics_substep = args.physics_substep_s
         self._guard = PhysicsGuard(self.robot_params, self.limits)
-        self.control_mode = control_mode
         self._build_world()
         if self._fixed_scenario is None:  # a robot, limits or time limit that leave a case no paths fail now
             check_sampling_feasible(self._scenario_mode, self.vm, self.limits, self.time_limit_s, self._turn_time)
         self.sensors = Sensors(self.noise, self.limits.wheel_momentum_max)
+        tolerance, speed_max = args.capture_tolerance_m, args.capture_speed_max_m_s
         self.task = CaptureTask(
             self.reward_weights,
-            reward_mode,
-            capture_tolerance_m,
-            capture_speed_max_m_s,
+            args.reward_mode,
+            tolerance,
+            speed_max,
             self.limits.wheel_momentum_max,
             self.limits.joint_angle_min,
             self.limits.joint_angle_max,
@@ -318,7 +287,9 @@ class SpaceCaptureEnv(gym.Env):
         )
         self._term_names = tuple(f.name for f in dataclasses.fields(RewardWeights))
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-        self._observation = self._make_observation(capture_tolerance_m, capture_speed_max_m_s)
+        self._observation = make_observation(
+            self.obs_mode, self.vm, self.limits, self.decision_period, self.noise, tolerance, speed_max
+        )
         self.observation_space = self._observation.space
         if self.obs_mode == "goal":
             # Only a goal env has compute_reward: checkers (SB3's check_env) take its presence to mean one.
@@ -336,31 +307,20 @@ class SpaceCaptureEnv(gym.Env):
     # --- gymnasium API -----------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=check_seed(seed))
-        if options is None:
-            options = {}
-        reject_unknown_keys("reset options", options, RESET_OPTION_KEYS)
+        options = check_reset_options(options)
         if "scenario" in options:
             scenario = parse_scenario(options["scenario"], self.limits)
         elif self._fixed_scenario is not None:
             scenario = self._fixed_scenario
-        elif self._scenario_mode == "random":
-            scenario = sample_random(self.np_random, self.vm, self.limits, self.time_limit_s, self._turn_time)
         else:
-            scenario = sample_case(
-                self._scenario_mode, self.np_random, self.vm, self.limits, self.time_limit_s, turn_time=self._turn_time
+            scenario = sample_scenario(
+                self._scenario_mode, self.np_random, self.vm, self.limits, self.time_limit_s, self._turn_time
             )
         self.scenario = scenario
         self.target = scenario.target.copy()
         self._build_world()
         # The wheel takes up whatever momentum initial rates would give: total momentum stays zero.
-        q = (scenario.base_attitude, *scenario.joint_angles)
-        wheel_momentum = -self.model.angular_momentum(q, (scenario.base_rate, *scenario.joint_rates), 0.0)
-        if abs(wheel_momentum) > self.limits.wheel_momentum_max:
-            raise ValueError(
-                f"scenario base_rate_deg_s / joint_rates_deg_s need {abs(wheel_momentum):.3g} N·m·s of wheel "
-                f"momentum to keep the total at zero, beyond limits.wheel_momentum_max="
-                f"{self.limits.wheel_momentum_max!r} N·m·s: start slower or with a bigger wheel"
-            )
+        wheel_momentum = balancing_wheel_momentum(scenario, self.model, self.limits)
         self.world.set_state(
             scenario.base_attitude, scenario.joint_angles, scenario.base_rate, scenario.joint_rates, wheel_momentum
         )
@@ -372,8 +332,7 @@ class SpaceCaptureEnv(gym.Env):
         self._status = "running"
         sensed = self.world.sense()
         tp, tv = self.target.position, self.target.velocity
-        self._distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
-        rel_speed = math.hypot(tv[0] - sensed[9], tv[1] - sensed[10])
+        self._distance, rel_speed = gap(sensed, tp, tv)
         self._observation.reset()
         obs = self._observation.build(self.sensors.observe(sensed, tp, self.np_random), 0.0)
         info = self._info(sensed, None, dict.fromkeys(self._term_names, 0.0), rel_speed, tp)
@@ -388,16 +347,12 @@ class SpaceCaptureEnv(gym.Env):
         self.robot.set_action(a)
         self.world.collided = False
         # The target moves exactly on its path; the kinematic body follows its chord at constant velocity.
-        x0, y0 = self.target.position
-        self.target.step(self.decision_period, self.np_random)
-        x1, y1 = self.target.position
-        velocity = ((x1 - x0) * self.decision_rate, (y1 - y0) * self.decision_rate)
-        self.world.set_target((x0, y0), velocity)
+        velocity = move_target(self.world, self.target, self.decision_period, self.decision_rate, self.np_random)
         self._substep_target_velocity = velocity
         t_start = self._steps * self.decision_period
         # The gate is read only in sub-step mode: the benchmark ids' hot path pays nothing for it.
-        if self.capture_check == "substep" and (
-            self._distance <= self.task.capture_tolerance + SUBSTEP_GATE_SPEED_M_S * self.decision_period
+        if self.capture_check == "substep" and substep_gate_open(
+            self._distance, self.task.capture_tolerance, self.decision_period
         ):
             elapsed = self.world.step(self.decision_period, self._substep_event)
         else:
@@ -412,8 +367,7 @@ class SpaceCaptureEnv(gym.Env):
             tp, tv = self.target.position, self.target.velocity
         else:  # an event inside the step: the target's place on its chord at that instant
             tp, tv = self.world.target_position(), velocity
-        distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
-        rel_speed = math.hypot(tv[0] - sensed[9], tv[1] - sensed[10])
+        distance, rel_speed = gap(sensed, tp, tv)
         outcome = self.task.evaluate(
             self._distance,
             distance,
@@ -443,9 +397,7 @@ class SpaceCaptureEnv(gym.Env):
 
     def set_capture_test(self, tolerance_m: float, speed_max_m_s: float) -> None:
         """Loosen or tighten the capture test (m, m/s) between episodes, e.g. for a curriculum."""
-        own = "SpaceCaptureEnv.set_capture_test"
-        tolerance_m = check_range(own, "tolerance_m", tolerance_m, 1e-4, 0.5, "m")
-        speed_max_m_s = check_range(own, "speed_max_m_s", speed_max_m_s, 1e-4, 1.0, "m/s")
+        tolerance_m, speed_max_m_s = check_capture_test(tolerance_m, speed_max_m_s)
         self.task.capture_tolerance, self.task.capture_speed_max = tolerance_m, speed_max_m_s
         if isinstance(self._observation, GoalObservation):
             self._observation.capture_tolerance_m = tolerance_m
@@ -482,6 +434,14 @@ class SpaceCaptureEnv(gym.Env):
         state["_renderer"] = None  # a pygame window cannot travel; a copy opens its own
         return state
 
+    def snapshot(self) -> Any:
+        """Everything the renderer draws, from the true state (never steps physics)."""
+        from .rendering import world_snapshot
+
+        return world_snapshot(
+            self.world, self.vm, self.target, self.target_radius, self._target_path, self._t, self.case, self._status
+        )
+
     # --- helpers ------------------------------------------------------------------------
     def _build_world(self) -> None:
         # A fresh world per episode: pymunk keeps solver warm-start impulses that no public call clears,
@@ -490,100 +450,16 @@ class SpaceCaptureEnv(gym.Env):
         self.model = self.world.model
         self.robot = SpaceRobot(self.world, self.limits, self.model, self.control_mode)
 
-    def _make_observation(
-        self, capture_tolerance_m: float, capture_speed_max_m_s: float
-    ) -> SensorObservation | EstimateObservation | GoalObservation:
-        if self.obs_mode == "sensors":
-            return SensorObservation()
-        estimator = TargetEstimator(
-            self.vm,
-            self.limits.wheel_momentum_max,
-            self.decision_period,
-            self.noise.camera_m,
-            math.radians(self.noise.angle_deg),
-        )
-        if self.obs_mode == "estimate":
-            return EstimateObservation(estimator)
-        return GoalObservation(estimator, capture_tolerance_m, capture_speed_max_m_s)
-
     def _substep_event(self) -> bool:
         # After each physics sub-step near the target: a collision, or the capture test on the true state.
-        if self.world.collided:
-            return True
-        sensed = self.world.sense()
-        tp = self.world.target_position()
-        v = self._substep_target_velocity
-        distance = math.hypot(tp[0] - sensed[7], tp[1] - sensed[8])
-        return self.task.is_captured(distance, math.hypot(v[0] - sensed[9], v[1] - sensed[10]))
+        return substep_event(self.world, self.task, self._substep_target_velocity)
 
     def _turn_time(self, angle: float, configuration: tuple[float, float, float]) -> float:
         """Fastest rest-to-rest base turn by ``angle`` (rad) with the arm locked, at 2/3 of the wheel torque (s)."""
-        locked_inertia = self.model.relative_mass_matrix(configuration)[0, 0]
-        accel = TURN_TORQUE_SHARE * self.limits.wheel_torque_max / locked_inertia
-        return 2.0 * math.sqrt(abs(angle) / accel)
+        return fastest_turn_time(self.model, self.limits, angle, configuration)
 
     def _info(
-        self,
-        sensed: tuple[float, ...],
-        reason: str | None,
-        terms: Mapping[str, float],
-        relative_speed: float,
-        target_position: tuple[float, float],
+        self, sensed: tuple[float, ...], reason: str | None, terms: Mapping[str, float], rel_speed: float, tp: Any
     ) -> dict[str, Any]:
-        info: dict[str, Any] = {
-            "is_success": reason == "captured",
-            "termination_reason": reason,
-            "t": self._t,
-            "capture_error": self._distance,
-            "relative_speed": relative_speed,
-            "base_attitude": sensed[0],
-            "base_rate": sensed[1],
-            "joint_angles": np.array(sensed[2:4]),
-            "joint_rates": np.array(sensed[4:6]),
-            "wheel_momentum": sensed[6],
-            "ee_position": np.array(sensed[7:9]),
-            "target_position": np.array(target_position, dtype=float),
-            "target_velocity": self.target.velocity.copy(),
-            "angular_momentum": sensed[11],
-            "linear_momentum": np.array(sensed[12:14]),
-            "case": self.case,
-        }
-        for name, value in terms.items():
-            info["reward_" + name] = value
-        return info
-
-    def snapshot(self) -> Any:
-        """Everything the renderer draws, from the true state (never steps physics)."""
-        from .rendering import Snapshot
-
-        w = self.world
-        p = self.robot_params
-        th0 = w.base.angle
-        j1 = w.base.local_to_world((p.base_to_joint1, 0.0))
-        j2 = w.link1.local_to_world((p.com_to_next[0], 0.0))
-        sensed = w.sense()
-        ee = sensed[7:9]
-        h_w = sensed[6]
-        return Snapshot(
-            t=self._t,
-            case=self.case,
-            status=self._status,
-            base_position=tuple(w.base.position),
-            base_attitude=th0,
-            base_half_size=p.base_half_size,
-            link1=(tuple(j1), tuple(j2)),
-            link2=(tuple(j2), tuple(ee)),
-            link_radius=p.link_radius,
-            gripper_length=p.gripper_length,
-            wheel_angle=w.wheel.angle,
-            wheel_momentum_fraction=h_w / self.limits.wheel_momentum_max,
-            end_effector=tuple(ee),
-            target_position=tuple(self.target.position),
-            target_radius=self.target_radius,
-            target_path=self._target_path,
-            rws_radius=self.vm.rws_radius,
-            gws_radius=self.vm.gws_radius,
-            cws_center=tuple(self.vm.cws_center(th0)),
-            cws_radius=self.vm.cws_radius,
-            capture_point=None,
-        )
+        """``info`` now: the outcome and reward ``terms``, the relative speed and the target position ``tp``."""
+        return step_info(sensed, reason, terms, self._t, self._distance, rel_speed, tp, self.target.velocity, self.case)

@@ -20,12 +20,15 @@ The modes change what a policy sees, never the physics or the capture test.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
 from .estimation import ESTIMATE_NAMES, TargetEstimate, TargetEstimator, estimate_features
+from .kinematics import VirtualManipulator
+from .params import ActuatorLimits, SensorNoise
 from .sensors import OBSERVATION_SIZE
 
 OBS_MODES = ("sensors", "estimate", "goal")
@@ -60,9 +63,7 @@ class EstimateObservation:
         self.estimator = estimator
         raw = sensor_space()
         extra = np.full(len(ESTIMATE_NAMES), np.inf, dtype=np.float32)
-        self.space = spaces.Box(
-            np.concatenate([raw.low, -extra]), np.concatenate([raw.high, extra]), dtype=np.float32
-        )
+        self.space = spaces.Box(np.concatenate([raw.low, -extra]), np.concatenate([raw.high, extra]), dtype=np.float32)
 
     def reset(self) -> None:
         self.estimator.reset()
@@ -111,3 +112,27 @@ class GoalObservation:
         slow = np.linalg.norm(gap[..., 2:], axis=-1) <= self.capture_speed_max_m_s
         reward = np.where(close & slow, 0.0, -1.0)
         return float(reward) if reward.ndim == 0 else reward
+
+
+def make_observation(
+    obs_mode: str,
+    vm: VirtualManipulator,
+    limits: ActuatorLimits,
+    decision_period: float,
+    noise: SensorNoise,
+    capture_tolerance_m: float,
+    capture_speed_max_m_s: float,
+) -> SensorObservation | EstimateObservation | GoalObservation:
+    """The observation of ``obs_mode``; the estimate and goal modes run the expert's filter at the decision period."""
+    if obs_mode == "sensors":
+        return SensorObservation()
+    estimator = TargetEstimator(
+        vm,
+        limits.wheel_momentum_max,
+        decision_period,
+        noise.camera_m,
+        math.radians(noise.angle_deg),
+    )
+    if obs_mode == "estimate":
+        return EstimateObservation(estimator)
+    return GoalObservation(estimator, capture_tolerance_m, capture_speed_max_m_s)

@@ -10,12 +10,17 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
 from .config import InputTypeError, short_repr
+
+if TYPE_CHECKING:
+    from .kinematics import VirtualManipulator
+    from .target import TargetMotion
+    from .world import RobotWorld
 
 Point = tuple[float, float]
 
@@ -80,6 +85,50 @@ class Snapshot:
     cws_center: Point  # m, constrained workspace of the current base attitude
     cws_radius: float  # m
     capture_point: Point | None = None  # m, planned capture point
+
+
+def world_snapshot(
+    world: RobotWorld,
+    vm: VirtualManipulator,
+    target: TargetMotion,
+    target_radius: float,
+    target_path: np.ndarray,
+    t: float,
+    case: str,
+    status: str,
+) -> Snapshot:
+    """A :class:`Snapshot` of the true state of ``world`` and ``target`` (never steps physics), ``vm``'s workspaces."""
+    w = world
+    p = w.params
+    th0 = w.base.angle
+    j1 = w.base.local_to_world((p.base_to_joint1, 0.0))
+    j2 = w.link1.local_to_world((p.com_to_next[0], 0.0))
+    sensed = w.sense()
+    ee = sensed[7:9]
+    h_w = sensed[6]
+    return Snapshot(
+        t=t,
+        case=case,
+        status=status,
+        base_position=tuple(w.base.position),
+        base_attitude=th0,
+        base_half_size=p.base_half_size,
+        link1=(tuple(j1), tuple(j2)),
+        link2=(tuple(j2), tuple(ee)),
+        link_radius=p.link_radius,
+        gripper_length=p.gripper_length,
+        wheel_angle=w.wheel.angle,
+        wheel_momentum_fraction=h_w / w.limits.wheel_momentum_max,
+        end_effector=tuple(ee),
+        target_position=tuple(target.position),
+        target_radius=target_radius,
+        target_path=target_path,
+        rws_radius=vm.rws_radius,
+        gws_radius=vm.gws_radius,
+        cws_center=tuple(vm.cws_center(th0)),
+        cws_radius=vm.cws_radius,
+        capture_point=None,
+    )
 
 
 def _check_size(name: str, value: Any) -> int:

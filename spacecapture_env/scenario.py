@@ -34,7 +34,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -43,6 +43,10 @@ from .kinematics import VirtualManipulator
 from .params import ActuatorLimits
 from .target import TargetMotion
 
+if TYPE_CHECKING:
+    from .dynamics import FreeFloatingModel
+
+SCENARIO_MODES = ("paper", "A", "B", "C", "D", "random")  # the env's scenario= names (or a scenario dict)
 SCENARIO_KEYS = ("base_attitude_deg", "joint_angles_deg", "target", "base_rate_deg_s", "joint_rates_deg_s")
 TARGET_KEYS = ("kind", "start", "velocity", "turn_rate_deg_s", "accel_std_m_s2")
 TARGET_KINDS = ("line", "arc")
@@ -76,6 +80,7 @@ RANDOM_ACCEL_STD = 1e-4  # m/s², small perturbations on Random-v1's curved path
 SAMPLED_CASES = ("A", "B", "C", "D")
 FEASIBILITY_PROBE_SEED = 0  # any fixed seed: the probe only asks whether a case can be drawn at all
 ARC_MAX_TRIES = 1000  # curved-path draws before sample_random gives up
+TURN_TORQUE_SHARE = 2.0 / 3.0  # samplers budget base turns at this share of the wheel torque
 
 
 @dataclasses.dataclass(frozen=True)
@@ -332,3 +337,39 @@ def sample_random(
         f"could not sample a curved scenario in {ARC_MAX_TRIES} tries: bent paths never reach the RWS "
         f"({_workspace_text(vm)}); change robot geometry"
     )
+
+
+def sample_scenario(
+    mode: str,
+    rng: np.random.Generator,
+    vm: VirtualManipulator,
+    limits: ActuatorLimits,
+    horizon_s: float,
+    turn_time: Callable[[float, tuple[float, float, float]], float] | None = None,
+) -> Scenario:
+    """One episode's scenario for a sampled ``mode``: Random-v1's mix for "random", else Case ``mode``."""
+    if mode == "random":
+        return sample_random(rng, vm, limits, horizon_s, turn_time)
+    return sample_case(mode, rng, vm, limits, horizon_s, turn_time=turn_time)
+
+
+def balancing_wheel_momentum(scenario: Scenario, model: FreeFloatingModel, limits: ActuatorLimits) -> float:
+    """Wheel momentum (N·m·s) that keeps the total at zero under the scenario's initial rates; else ``ValueError``."""
+    q = (scenario.base_attitude, *scenario.joint_angles)
+    wheel_momentum = -model.angular_momentum(q, (scenario.base_rate, *scenario.joint_rates), 0.0)
+    if abs(wheel_momentum) > limits.wheel_momentum_max:
+        raise ValueError(
+            f"scenario base_rate_deg_s / joint_rates_deg_s need {abs(wheel_momentum):.3g} N·m·s of wheel "
+            f"momentum to keep the total at zero, beyond limits.wheel_momentum_max="
+            f"{limits.wheel_momentum_max!r} N·m·s: start slower or with a bigger wheel"
+        )
+    return wheel_momentum
+
+
+def fastest_turn_time(
+    model: FreeFloatingModel, limits: ActuatorLimits, angle: float, configuration: tuple[float, float, float]
+) -> float:
+    """Fastest rest-to-rest base turn by ``angle`` (rad) with the arm locked, at 2/3 of the wheel torque (s)."""
+    locked_inertia = model.relative_mass_matrix(configuration)[0, 0]
+    accel = TURN_TORQUE_SHARE * limits.wheel_torque_max / locked_inertia
+    return 2.0 * math.sqrt(abs(angle) / accel)
