@@ -84,8 +84,9 @@ def test_smoke_run_writes_the_run_directory(runs, algo):
     defaults = load_hyperparams(default_hyperparams_path(algo), algo, ENV_ID)
     for name in RUN_FILES:
         assert (run_dir / name).is_file(), name
-    # The defaults normalize observations, but for TQC (rl_zoo3 cannot stack normalized frames off-policy).
-    assert (run_dir / "model_vecnormalize.json").is_file() == (defaults["normalize"] is not False) == (algo not in OFF_POLICY)
+    # The defaults normalize observations on-policy only (rl_zoo3 cannot stack normalized frames off-policy).
+    normalized = defaults["normalize"] is not False
+    assert (run_dir / "model_vecnormalize.json").is_file() == normalized == (algo not in OFF_POLICY)
     assert not list(run_dir.rglob("*.pkl"))  # nothing a run writes is a pickle
     assert any((run_dir / "tb").rglob("events.out.tfevents.*"))
     sidecar = json.loads((run_dir / "model.json").read_text())
