@@ -140,7 +140,11 @@ def format_plan(plan: dict[str, Any]) -> str:
     attitude = plan.get("rendezvous_attitude")
     config = plan.get("capture_configuration")
     point = plan.get("capture_point")
-    parts = [f"case {plan.get('case', '?')}"]
+    # The plan's case is the path's under the base's attitude at the end (a Case C path is Case B once the base
+    # has turned), not the env's case at reset (that one is in "success per case").
+    parts = [f"path's case under the final base attitude {plan.get('case', '?')}"]
+    if plan.get("mode") == "evade":
+        parts.append("evading (no capture point reachable before contact)")
     parts.append("rendezvous attitude " + ("–" if attitude is None else f"{math.degrees(attitude):.2f}°"))
     parts.append(
         "capture configuration "

@@ -37,6 +37,7 @@ class Plan:
     t_left: float | None = None  # s until the target reaches p_bst (eq 35), floored
     feasible_points: int = 0  # N' of eq 31
     replans: int = 0  # how many times §3.6's bounds made the arm yield so far
+    mode: str = "capture"  # "capture"; "evade": no capture point is reachable before contact, the arm clears the path
 
 
 def ramp_gain(t: float, k0: float = 1.0, t_s: float = RAMP_TIME_S) -> float:

@@ -484,7 +484,7 @@ def test_make_policy_rejects_unknown_name():
         make_policy("nope", env)
     for name in POLICIES:
         assert name in str(err.value)
-    assert set(POLICIES) == {"cpc", "gjm", "attitude-hold", "zero", "random"}
+    assert set(POLICIES) == {"cpc", "cpc-paper", "gjm", "attitude-hold", "zero", "random"}
     env.close()
 
 

@@ -1,0 +1,311 @@
+"""Shared machinery of the scripted capture policies: estimation, planning and PD control (paper §3).
+
+:class:`CapturePolicy` runs one decision of the paper's loop (steps 2–8 of
+§3): a Kalman filter predicts the target's line, the variant picks a base
+attitude and a capture point (:meth:`~CapturePolicy.attitude_goal`,
+:meth:`~CapturePolicy.capture_target`), eqs 35–52 plan ω0d and Θ̇d, and eq 53
+with §3.6's coordination turns them into torques (or, in rate mode, into rate
+commands).  Its class attributes switch our additions to the paper's method
+on or off; :mod:`baselines.cpc` gives each one a keyword of ``make_policy``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from spacecapture_env.estimation import TargetKalmanFilter
+from spacecapture_env.kinematics import wrap_angle
+from spacecapture_env.robot import BASE_RATE_TIME_CONSTANT_S
+
+from . import planning
+from .planning import Plan
+from .policy_base import Policy
+from .robot_model import Reading, RobotKnowledge, decode
+
+WARMUP_STEPS = 10  # camera frames fused before the first plan (0.5 s at 20 Hz)
+VELOCITY_SIGMA_TO_PLAN = 0.005  # m/s: plan only once the filter knows the target's velocity this well
+HOLD_BAND_DEG = (3.0, 1.0)  # §3.6 bounds on base attitude (deg) and rate (deg/s) error before the arm yields
+JOINT_RATE_MARGIN = 0.9  # plan joint rates within 90 % of the motors' speed limits
+JOINT_TIME_CONSTANT_S = 0.5  # joint rate loops: k_d = (joint inertia)/0.5 s
+BASE_TIME_CONSTANT_S = 2.0  # base rate loop: k_d0 = (locked base inertia)/2 s
+JOINT_KP = 5.0  # N·m/rad, eq 53's k_p: small, the loop is rate-driven (Θd is one period ahead)
+BASE_KP = 2.0  # N·m/rad, eq 53's k_p0
+MOTION_TIME_MARGIN = 1.5  # a chord point is feasible if the target reaches it after 1.5× the arm's travel time
+NO_POINT_T_LEFT_S = 10.0 * planning.T_LEFT_FLOOR_S  # eq 39's t_left while no capture point is feasible yet
+HORIZON_S = 300.0  # how far ahead the predicted line is classified
+CLASSIFY_STEP_S = 1.0
+# Rate mode: the planned base acceleration fed forward is ω0d's step-to-step change low-passed over this
+# time (the env's own base-loop time constant): raw, it carries the attitude readings' noise times 1/dt.
+BASE_ACCEL_FILTER_S = BASE_RATE_TIME_CONSTANT_S
+
+CaptureChoice = tuple[np.ndarray, np.ndarray, float, float, int]  # (Θ_bst, p_bst, D, time to p_bst (s), N')
+
+
+class CapturePolicy(Policy):
+    """Shared machinery of the scripted capture policies: estimation, planning, PD control.
+
+    The boolean class attributes below are our additions to the paper's loop (the
+    classical baselines keep them as set here; the cpc experts set them per instance).
+    """
+
+    name = "capture"
+    uses_wheel = True
+    joint_limit_guard = False  # the classical baselines plan in Cartesian space only
+    wait_for_estimate = True  # plan only once the filter's velocity is known to VELOCITY_SIGMA_TO_PLAN
+    tie_to_previous_plan = True  # equally dexterous chord points: keep the one nearest the previous plan
+    terminal_tracking = True  # at t_left's floor commit Θ_bst and compensate the base's measured rate
+    base_rate_limit = True  # ω0d within what the wheel can store, brake and slew
+    arm_momentum_slew = True  # H_Θ·Θ̇d changes no faster than the wheel's torque can absorb
+    arm_torque_cut = True  # the arm's torques cut to what the wheel can cancel
+    rate_lead = True  # rate mode: ω0d led by the lag of the env's base-rate loop
+
+    def __init__(self, knowledge: RobotKnowledge) -> None:
+        super().__init__(knowledge)
+        k = knowledge
+        self.vm = k.vm
+        self.model = k.model
+        self.dt = k.decision_period
+        self.rate_max = JOINT_RATE_MARGIN * min(k.limits.joint_rate_max)
+        self.momentum_max = k.limits.wheel_momentum_max / planning.WHEEL_SAFETY_FACTOR
+        self.filter = TargetKalmanFilter(self.dt, k.noise.camera_m, math.radians(k.noise.angle_deg))
+        self.reset()
+
+    def reset(self) -> None:
+        self.filter.reset()
+        self.t = 0.0
+        self.steps = 0
+        self.plan = Plan(case="D")
+        self.initial_attitude: float | None = None
+        self._omega0_d_prev = 0.0
+        self._planned_attitude: float | None = None
+        self.replans = 0
+        self.terminal = False
+        self._attitude_error: float | None = None
+        self._rates_prev = np.zeros(2)
+        self._arm_momentum_prev = 0.0
+        self._base_accel = 0.0
+
+    # --- hooks for the variants ---------------------------------------------------------
+    def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
+        """Base attitude to capture at (rad), or None for no attitude control."""
+        raise NotImplementedError
+
+    def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
+        """(Θ_bst, p_bst, D, time to p_bst, N') for the variant's workspace, or None."""
+        raise NotImplementedError
+
+    def no_capture_point(self, r: Reading, mass: np.ndarray, goal: float | None) -> np.ndarray:
+        """No capture point (yet): turn the base if planned, keep the arm still, try again next step."""
+        h_theta = mass[0, 1:]
+        gain = planning.ramp_gain(self.t - WARMUP_STEPS * self.dt)
+        omega0_d = planning.base_rate(goal, r.base_attitude, NO_POINT_T_LEFT_S, gain) if goal is not None else 0.0
+        self._attitude_error = None if goal is None else wrap_angle(goal - r.base_attitude)
+        if self.base_rate_limit:
+            omega0_d = self.limit_base_rate(omega0_d, mass[0, 0], h_theta)
+        self._set_plan(goal, None, None, None, None, 0)
+        return self.control(r, mass, omega0_d, np.zeros(2), hold=goal is None)
+
+    def plan_joint_rates(self, r: Reading, v_ed: np.ndarray, omega0_d: float) -> np.ndarray:
+        return planning.joint_rates(self.vm, r.base_attitude, r.joint_angles, v_ed, omega0_d)
+
+    def preferred_configuration(self, r: Reading) -> np.ndarray | None:
+        """What ties break toward: the previous Θ_bst, else the current Θ (None: the paper's plain argmax)."""
+        if not self.tie_to_previous_plan:
+            return None
+        return self.plan.capture_configuration if self.plan.capture_configuration is not None else r.joint_angles
+
+    # --- one decision ----------------------------------------------------------------------
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        k = self.knowledge
+        r = decode(obs, self.vm, k.limits.wheel_momentum_max)
+        if self.initial_attitude is None:
+            self.initial_attitude = r.base_attitude
+        self.filter.update(r.target_position)
+        self.steps += 1
+        self.t += self.dt
+        q = (r.base_attitude, r.joint_angles[0], r.joint_angles[1])
+        mass = self.model.relative_mass_matrix(q)
+        h_theta = mass[0, 1:]
+        unsure = self.wait_for_estimate and self.filter.velocity_sigma > VELOCITY_SIGMA_TO_PLAN
+        if self.filter.updates < WARMUP_STEPS or unsure:
+            return self.control(r, mass, 0.0, np.zeros(2), hold=True)
+
+        p, v = self.filter.position, self.filter.velocity
+        case = self.classify(p, v, r.base_attitude)
+        if case == "D":
+            self.plan = Plan(case="D", replans=self.replans)  # no rendezvous, nothing planned
+            return self.control(r, mass, 0.0, np.zeros(2), hold=True)  # nothing to reach: stay put, harm nothing
+        self.plan.case = case
+
+        goal = self.attitude_goal(r, p, v)
+        attitude_for_arm = goal if goal is not None else r.base_attitude
+        best = self.capture_target(r, p, v, attitude_for_arm)
+        if best is None:
+            return self.no_capture_point(r, mass, goal)
+        gain = planning.ramp_gain(self.t - WARMUP_STEPS * self.dt)
+
+        config, point, dexterity, time_to_point, feasible = best
+        # eq 35, floored: once the target is at or past p_bst the law becomes a tracker with a 2 s time constant.
+        # With terminal tracking the arm then stays on the target rather than re-planning to a later chord point.
+        if self.terminal_tracking and (self.terminal or time_to_point <= planning.T_LEFT_FLOOR_S):
+            self.terminal = True
+            time_to_point = 0.0
+        t_left = max(time_to_point, planning.T_LEFT_FLOOR_S)
+        if self.terminal and self.plan.capture_configuration is not None:
+            self.plan.t_left = t_left  # the committed Θ_bst stays on record while the arm tracks the target
+        else:
+            self._set_plan(goal, config, point, dexterity, t_left, feasible)
+        rel = p - r.end_effector
+        v_ed = planning.end_effector_velocity(rel, v, t_left, gain)
+        omega0_d = planning.base_rate(goal, r.base_attitude, t_left, gain) if goal is not None else 0.0
+        self._attitude_error = None if goal is None else wrap_angle(goal - r.base_attitude)
+        if self.base_rate_limit:
+            omega0_d = self.limit_base_rate(omega0_d, mass[0, 0], h_theta)
+        # While tracking (terminal phase) the arm compensates the base's measured rate, not its plan:
+        # what moves the hand off the target then is the base's actual motion.
+        rates = self.plan_joint_rates(r, v_ed, r.base_rate if self.terminal else omega0_d)
+        if self.joint_limit_guard and not self.terminal and float(rates @ (config - r.joint_angles)) < 0.0:
+            # eq 36's straight line would take the arm the long way round, through a ±170° joint limit
+            # (its inverse kinematics wraps through ±180°): move in joint space toward Θ_bst instead —
+            # the straight joint path between two in-limit configurations stays within the limits.
+            rates = gain * (config - r.joint_angles) / t_left
+        rates = planning.limit_joint_rates(rates, self.rate_max, h_theta, self.momentum_max)  # eqs 47–51
+        if self.arm_momentum_slew:
+            rates = self.limit_arm_momentum_change(rates, h_theta)
+        return self.control(r, mass, omega0_d, rates, hold=False)
+
+    def limit_base_rate(self, omega0_d: float, h_base: float, h_theta: np.ndarray) -> float:
+        """Keep ω0d within what the wheel can store and change per step (with eq 48's safety factor).
+
+        Our addition: the paper bounds the arm's momentum by the wheel's capacity (eq 48); the same
+        wheel also bounds the base's planned momentum and, through its torque, how fast either changes.
+        """
+        lim = self.knowledge.limits
+        accel = lim.wheel_torque_max / planning.WHEEL_SAFETY_FACTOR / h_base  # rad/s², the wheel's share
+        top = self.momentum_max / h_base
+        if self.knowledge.control_mode == "rate":
+            top = min(top, lim.base_rate_max)  # the most a rate action can ask for: plan the arm for what the base does
+        if self._attitude_error is not None:
+            # Never faster than the wheel can brake to rest at the goal: ω² ≤ 2·α·|Δθ0|.
+            top = min(top, math.sqrt(2.0 * accel * abs(self._attitude_error)))
+        omega0_d = float(np.clip(omega0_d, -top, top))
+        step = accel * self.dt
+        return float(np.clip(omega0_d, self._omega0_d_prev - step, self._omega0_d_prev + step))
+
+    def limit_arm_momentum_change(self, rates: np.ndarray, h_theta: np.ndarray) -> np.ndarray:
+        """Scale Θ̇d so the arm's momentum H_Θ·Θ̇ changes no faster than the wheel can absorb (our addition)."""
+        lim = self.knowledge.limits
+        step = lim.wheel_torque_max / planning.WHEEL_SAFETY_FACTOR * self.dt
+        new, old = float(h_theta @ rates), float(h_theta @ self._rates_prev)
+        if abs(new - old) > step:
+            target = old + math.copysign(step, new - old)
+            # Blend from the previous rates toward the new ones until the momentum step fits.
+            denom = new - old
+            frac = (target - old) / denom if denom != 0.0 else 0.0
+            rates = self._rates_prev + frac * (rates - self._rates_prev)
+        self._rates_prev = rates.copy()
+        return rates
+
+    def classify(self, p: np.ndarray, v: np.ndarray, attitude: float) -> str:
+        """Case A–D of the predicted line against the workspaces at ``attitude`` (rad) (paper Fig. 3)."""
+        times = np.arange(0.0, HORIZON_S, CLASSIFY_STEP_S)
+        return self.vm.classify_points(p[None, :] + times[:, None] * v[None, :], attitude)
+
+    def _set_plan(self, goal, config, point, dexterity, t_left, feasible) -> None:
+        self.plan = Plan(
+            case=self.plan.case,
+            rendezvous_attitude=goal,
+            capture_configuration=None if config is None else np.array(config),
+            capture_point=None if point is None else np.array(point),
+            dexterity=dexterity,
+            t_left=t_left,
+            feasible_points=feasible,
+            replans=self.replans,
+        )
+
+    def earliest_capture_time(self, r: Reading, config: np.ndarray | None, attitude: float) -> float:
+        """Seconds the arm needs to get to ``config`` at its planned joint speed (with margin)."""
+        if config is None:
+            return 0.0
+        travel = float(np.max(np.abs([wrap_angle(a - b) for a, b in zip(config, r.joint_angles, strict=True)])))
+        return MOTION_TIME_MARGIN * travel / self.rate_max
+
+    def rate_action(
+        self, mass: np.ndarray, joint_rates: np.ndarray, omega0_d: float, rates_d: np.ndarray
+    ) -> np.ndarray:
+        """Rate mode: command the planned Θ̇d, and the planned ω0d led by what the env's base loop lags it by.
+
+        The env's loop τ = H_b·(ω_cmd − ω0)/T knows nothing of the plan or the arm: fed ω0d alone it leaves
+        the base T·(α_d + ṁ_arm/H_b) behind its plan whenever the plan accelerates the base or the arm's
+        momentum H_Θ·Θ̇ changes (the reaction turns the base).  Both are fed forward from the plan
+        (``rate_lead``, our addition; off, the command is ω0d itself).
+        """
+        lim = self.knowledge.limits
+        arm_momentum = float(mass[0, 1:] @ rates_d)
+        if self.steps == 1:  # the arm may start in motion (scenario joint_rates_deg_s): its first change is real
+            self._arm_momentum_prev = float(mass[0, 1:] @ joint_rates)
+        lead = 0.0
+        if self.uses_wheel and self.rate_lead:
+            accel = (omega0_d - self._omega0_d_prev) / self.dt
+            self._base_accel += self.dt / BASE_ACCEL_FILTER_S * (accel - self._base_accel)
+            arm_torque = (arm_momentum - self._arm_momentum_prev) / self.dt
+            lead = BASE_RATE_TIME_CONSTANT_S * (self._base_accel + arm_torque / mass[0, 0])
+        # Remember the plan, not the lead: limit_base_rate's slew limit steps from the planned ω0d.
+        self._omega0_d_prev = omega0_d
+        self._arm_momentum_prev = arm_momentum
+        base = (omega0_d + lead) / lim.base_rate_max if self.uses_wheel else 0.0
+        return np.array([base, *(rates_d / np.array(lim.joint_rate_max))]).clip(-1.0, 1.0)
+
+    # --- eq 53 with coordination ---------------------------------------------------------
+    def control(self, r: Reading, mass: np.ndarray, omega0_d: float, rates_d: np.ndarray, hold: bool) -> np.ndarray:
+        """Torques (as a normalized action) that track ω0d and Θ̇d; the arm yields to the wheel's limits."""
+        k = self.knowledge
+        lim = k.limits
+        if k.control_mode == "rate":
+            return self.rate_action(mass, r.joint_rates, omega0_d, rates_d)
+        # §3.6: if the base strays from its plan, the arm yields (slows) until the base recovers.
+        if self.uses_wheel and self._planned_attitude is not None and not hold:
+            att_err = abs(math.degrees(wrap_angle(r.base_attitude - self._planned_attitude)))
+            rate_err = abs(math.degrees(r.base_rate - self._omega0_d_prev))
+            excess = max(att_err / HOLD_BAND_DEG[0], rate_err / HOLD_BAND_DEG[1])
+            if excess > 1.0:
+                rates_d = rates_d / excess
+                self.replans += 1
+                self.plan.replans = self.replans
+        kd = np.diag(mass)[1:] / JOINT_TIME_CONSTANT_S
+        joint_d = r.joint_angles + rates_d * self.dt  # eq 52
+        tau_m = JOINT_KP * (joint_d - r.joint_angles) + kd * (rates_d - r.joint_rates)
+        tau_m = np.clip(tau_m, -np.array(lim.joint_torque_max), np.array(lim.joint_torque_max))
+        if not self.uses_wheel:
+            self._planned_attitude = None
+            return np.array([0.0, *(tau_m / np.array(lim.joint_torque_max))])
+
+        kd0 = mass[0, 0] / BASE_TIME_CONSTANT_S
+        attitude_d = r.base_attitude + omega0_d * self.dt  # eq 41
+        # The planned base acceleration is not fed forward: differentiating ω0d, which is built from
+        # noisy attitude readings, would inject that noise straight into the wheel.
+        alpha_d = 0.0
+        q = (r.base_attitude, *r.joint_angles)
+        qd = (r.base_rate, *r.joint_rates)
+        pd = BASE_KP * (attitude_d - r.base_attitude) + kd0 * (omega0_d - r.base_rate)
+        # Feed-forward (§3.6): the wheel torque that gives the planned base acceleration despite the arm's torques.
+        ff_none = self.model.wheel_torque_for_base_acceleration(q, qd, (0.0, 0.0), alpha_d)
+        ff_full = self.model.wheel_torque_for_base_acceleration(q, qd, tau_m, alpha_d)
+        tau_max = lim.wheel_torque_max
+        scale = 1.0
+        if self.arm_torque_cut and abs(pd + ff_full) > tau_max:
+            # Largest s in [0, 1] with |pd + ff_none + s·(ff_full − ff_none)| ≤ τ_max: the arm's torque is cut
+            # to what the wheel can cancel.
+            base, slope = pd + ff_none, ff_full - ff_none
+            if abs(base) >= tau_max or slope == 0.0:
+                scale = 0.0
+            else:
+                bound = math.copysign(tau_max, slope)
+                scale = float(np.clip((bound - base) / slope, 0.0, 1.0))
+        tau_m = tau_m * scale
+        tau_b = pd + ff_none + scale * (ff_full - ff_none)
+        self._omega0_d_prev = omega0_d
+        self._planned_attitude = attitude_d
+        return np.array([np.clip(tau_b / tau_max, -1.0, 1.0), *(tau_m / np.array(lim.joint_torque_max))])

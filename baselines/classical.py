@@ -1,0 +1,67 @@
+"""The classical capture baselines: attitude hold, and free-floating control with the generalized Jacobian.
+
+* ``"attitude-hold"`` — the wheel holds the initial attitude; the arm uses
+  resolved-rate control in that attitude's fixed CWS.
+* ``"gjm"`` — Umetani & Yoshida's resolved motion rate control with the
+  generalized Jacobian (the paper's eq 2); wheel idle (free-floating).  It aims
+  where it is sure to reach whatever the base does: the chord of the path with the GWS.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import planning
+from .capture import CaptureChoice, CapturePolicy
+from .robot_model import Reading
+
+
+class AttitudeHoldPolicy(CapturePolicy):
+    """Wheel holds the initial attitude; resolved-rate arm control in that fixed CWS."""
+
+    name = "attitude-hold"
+
+    def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
+        return self.initial_attitude
+
+    def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
+        lim = self.knowledge.limits
+        elbow = 1.0 if r.joint_angles[1] >= 0 else -1.0
+        return planning.best_capture_configuration(
+            self.vm,
+            attitude,
+            p,
+            v,
+            elbow,
+            lim.joint_angle_min,
+            lim.joint_angle_max,
+            prefer=self.preferred_configuration(r),
+        )
+
+
+class GJMPolicy(CapturePolicy):
+    """Free-floating resolved motion rate control with the generalized Jacobian (wheel idle)."""
+
+    name = "gjm"
+    uses_wheel = False
+    JG_DAMPING = 0.05  # m: damped least squares on J_g near singularity
+
+    def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
+        return None
+
+    def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
+        # Aim inside the GWS, reachable whatever the base turns to; else at the path's closest point to the CoM.
+        speed = float(np.linalg.norm(v))
+        if speed < 1e-9:
+            return None
+        d = v / speed
+        chord = planning.line_chord(p, d, (0.0, 0.0), self.vm.gws_radius)
+        s = 0.5 * (chord[0] + chord[1]) if chord is not None else -float(p @ d)
+        s = max(s, 0.0)
+        point = p + d * s
+        return np.array(r.joint_angles), point, 0.0, s / speed, 1
+
+    def plan_joint_rates(self, r: Reading, v_ed: np.ndarray, omega0_d: float) -> np.ndarray:
+        j_g, _ = self.model.generalized_jacobian((r.base_attitude, *r.joint_angles))
+        lam2 = self.JG_DAMPING**2
+        return j_g.T @ np.linalg.solve(j_g @ j_g.T + lam2 * np.eye(2), v_ed)

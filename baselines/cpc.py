@@ -1,0 +1,223 @@
+"""The coordinated planning and control expert (Xu et al., 2009, §3): as published, and with our additions.
+
+* ``"cpc-paper"`` — the method exactly as §3 gives it, errata corrected
+  (eqs 46 and 50), nothing added: Kalman prediction of the target line, the
+  optimal rendezvous attitude θ0_bst (eq 28), the best capture configuration
+  Θ_bst over N = 100 chord points by dexterity alone (eqs 29–34), end-effector
+  and base-rate planning with the smooth ramp (eqs 35–41), damped-reciprocal
+  joint rates within the joint-rate and arm-momentum limits (eqs 42–52), PD
+  control with the feed-forward of the arm's reaction on the base and the arm
+  yielding when the base leaves its bounds (eq 53, §3.6).  Where the paper is
+  silent and a choice cannot be avoided, it takes the plainest one: eq 35's
+  t_left has a floor (it divides), the arm stays on its current elbow branch,
+  and while no chord point is feasible the base turns and the arm waits.
+* ``"cpc"`` — the same with every addition of :data:`ADDITIONS` at its default.
+
+Each addition is a keyword of ``make_policy`` (``make_policy("cpc", env,
+avoid_arm_in_path=False)``; ``make_policy("cpc-paper", env, terminal_tracking=True)``).
+In rate mode both command Θ̇d and ω0d (within the ±base_rate_max a rate action reaches).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from spacecapture_env.kinematics import wrap_angle
+
+from . import contact, planning
+from .capture import MOTION_TIME_MARGIN, NO_POINT_T_LEFT_S, WARMUP_STEPS, CaptureChoice, CapturePolicy
+from .robot_model import Reading, RobotKnowledge
+
+ARM_CLEARANCE_MARGIN_M = 0.05  # beyond target radius + link radius
+PATH_SAMPLE_M = 0.05  # spacing of the incoming-path samples tested against the arm
+EVADE_GRID_RAD = np.radians(15.0)  # joint grid searched for the configuration farthest from the path
+EVADE_TIME_S = 10.0  # the arm heads for that configuration with this time constant (joint rates then limited)
+EVADE_HORIZON_S = 120.0  # how far ahead along the path the evading arm keeps clear
+EVADE_REFRESH_S = 2.0  # the evasion configuration is searched again this often (the search is costly)
+Admissible = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (θ1, θ2, s) → mask of kept points
+
+# Our additions to the paper's method: keyword → what it does.  Each one is a switch of "cpc" and "cpc-paper".
+ADDITIONS: dict[str, str] = {
+    "wait_for_estimate": "plan only once the filter knows the target's velocity to 5 mm/s (1σ)",
+    "tie_to_previous_plan": "equally dexterous chord points (D depends on θ2 alone) tie toward the previous Θ_bst",
+    "reach_in_time": "chord points the arm cannot reach before the target does (travel time × 1.5) are dropped",
+    "avoid_arm_in_path": "chord points whose arm lies across the target's incoming path are dropped",
+    "collision_aware": "capture points the target reaches only after touching the base or the moving arm are "
+    "dropped; with none left the arm moves out of the path (plan.mode 'evade')",
+    "joint_limit_guard": "move in joint space when eq 36's line would drive the arm the long way into a joint limit",
+    "terminal_tracking": "at t_left's 2 s floor commit Θ_bst and compensate the base's measured, not planned, rate",
+    "base_rate_limit": "ω0d within what the wheel can store, brake to rest at θ0_bst, and slew per step",
+    "arm_momentum_slew": "the arm's momentum H_Θ·Θ̇d changes no faster than the wheel's torque can absorb",
+    "arm_torque_cut": "the arm's torques cut to what the wheel can cancel (feed-forward within the wheel's torque)",
+    "rate_lead": "rate mode: ω0d led by the env's base-rate loop lag (planned acceleration and the arm's reaction)",
+}
+CPC_DEFAULTS: dict[str, bool] = {**dict.fromkeys(ADDITIONS, True), "collision_aware": False}  # "cpc"
+PAPER_DEFAULTS: dict[str, bool] = dict.fromkeys(ADDITIONS, False)  # "cpc-paper": none
+
+
+def check_additions(policy: str, switches: dict[str, Any]) -> None:
+    """``TypeError`` naming an unknown switch (listing the known ones) or a switch that is not a bool."""
+    for key, value in switches.items():
+        if key not in ADDITIONS:
+            raise TypeError(f"{policy!r} has no addition {key!r}; its switches are: {', '.join(ADDITIONS)}")
+        if not isinstance(value, (bool, np.bool_)):
+            raise TypeError(f"{policy!r} switch {key} must be True or False, got {value!r}")
+
+
+class CPCPolicy(CapturePolicy):
+    """The paper's coordinated planning and control with our additions (each a keyword switch).
+
+    ``make_policy("cpc", env, **switches)``: every key of :data:`ADDITIONS` may be given as True
+    or False; those not given take :data:`CPC_DEFAULTS`.  ``self.additions`` records the switches.
+    """
+
+    name = "cpc"
+    defaults: dict[str, bool] = CPC_DEFAULTS
+
+    def __init__(self, knowledge: RobotKnowledge, **switches: bool) -> None:
+        check_additions(self.name, switches)
+        self.additions: dict[str, bool] = {key: bool(switches.get(key, on)) for key, on in self.defaults.items()}
+        for key, on in self.additions.items():
+            setattr(self, key, on)
+        super().__init__(knowledge)
+
+    def reset(self) -> None:
+        super().reset()
+        self.evading = False  # this step found no capture point the target reaches before contact
+        self._path: tuple[np.ndarray, np.ndarray] | None = None  # predicted (p, v) of the last plan
+        self._evasion: np.ndarray | None = None  # Θ the evading arm heads for
+        self._evasion_t = -np.inf  # s, when it was searched
+
+    def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
+        return planning.rendezvous_attitude(p, v)[0]  # eqs 27–28
+
+    def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
+        lim = self.knowledge.limits
+        elbow = 1.0 if r.joint_angles[1] >= 0 else -1.0
+        args = (self.vm, attitude, p, v, elbow, lim.joint_angle_min, lim.joint_angle_max)
+        prefer = self.preferred_configuration(r)
+        self.evading = False
+        self._path = (p, v)
+        checks = []
+        if self.avoid_arm_in_path:
+            checks.append(self.path_clearance_check(p, v, attitude))
+        if self.collision_aware:
+            checks.append(self.contact_check(r, p, v, attitude))
+        admissible = _all_of(checks)
+        first = planning.best_capture_configuration(*args, prefer=prefer, admissible=admissible)
+        if first is None and admissible is not None:
+            first = planning.best_capture_configuration(*args, prefer=prefer)  # nothing clear: best effort
+            admissible = None
+            if first is not None and self.collision_aware:
+                self.evading = True  # the target would touch the robot before any capture point: clear its path
+                return None
+        if first is None or not self.reach_in_time:
+            return first
+        # Keep only chord points the arm can reach in time (travel time with margin); if none, the best effort.
+        earliest = self.earliest_capture_time(r, first[0], attitude)
+        timed = planning.best_capture_configuration(*args, earliest_s=earliest, prefer=prefer, admissible=admissible)
+        return timed if timed is not None else first
+
+    def path_clearance_check(self, p: np.ndarray, v: np.ndarray, attitude: float) -> Admissible:
+        """``admissible(θ1, θ2, s)`` for :func:`planning.best_capture_configuration`: the arm clear of the path."""
+        speed = float(np.linalg.norm(v))
+        direction = v / speed if speed > 0 else v
+        params = self.knowledge.params
+        clearance = self.knowledge.target_radius + params.link_radius + ARM_CLEARANCE_MARGIN_M
+
+        def clear_of_path(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
+            return planning.arm_clears_path(
+                self.model, attitude, t1, t2, s, p, direction, clearance, params.gripper_length, PATH_SAMPLE_M
+            )
+
+        return clear_of_path
+
+    def contact_check(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> Admissible:
+        """``admissible(θ1, θ2, s)``: the target reaches the capture point before it touches the base or the arm.
+
+        The time to contact is taken along the predicted path against the base box (turning to θ0_bst)
+        and links 1–2 moving straight in joint space to the candidate in the arm's travel time.
+        """
+        params = self.knowledge.params
+        clearance = self.knowledge.target_radius + params.link_radius + ARM_CLEARANCE_MARGIN_M
+        joints = np.asarray(r.joint_angles, dtype=np.float64)
+
+        def reached_before_contact(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
+            travel = np.maximum(np.abs(wrap_angle(t1 - joints[0])), np.abs(wrap_angle(t2 - joints[1])))
+            return contact.contact_free_capture(
+                self.model,
+                params,
+                r.base_attitude,
+                r.base_attitude + wrap_angle(attitude - r.base_attitude),
+                joints,
+                t1,
+                t2,
+                s,
+                p,
+                v,
+                MOTION_TIME_MARGIN * travel / self.rate_max,
+                clearance,
+            )
+
+        return reached_before_contact
+
+    def no_capture_point(self, r: Reading, mass: np.ndarray, goal: float | None) -> np.ndarray:
+        """As the paper's loop, unless evading: then the arm heads for the configuration farthest from the path."""
+        if not self.evading or self._path is None:
+            return super().no_capture_point(r, mass, goal)
+        lim = self.knowledge.limits
+        p, v = self._path
+        if self._evasion is None or self.t - self._evasion_t >= EVADE_REFRESH_S:
+            self._evasion, _ = contact.evasion_configuration(
+                self.model,
+                self.knowledge.params,
+                r.base_attitude,
+                p,
+                v,
+                EVADE_HORIZON_S,
+                lim.joint_angle_min,
+                lim.joint_angle_max,
+                EVADE_GRID_RAD,
+            )
+            self._evasion_t = self.t
+        evade = self._evasion
+        h_theta = mass[0, 1:]
+        gain = planning.ramp_gain(self.t - WARMUP_STEPS * self.dt)
+        rates = gain * (evade - r.joint_angles) / EVADE_TIME_S  # straight in joint space: stays within the limits
+        rates = planning.limit_joint_rates(rates, self.rate_max, h_theta, self.momentum_max)
+        if self.arm_momentum_slew:
+            rates = self.limit_arm_momentum_change(rates, h_theta)
+        omega0_d = planning.base_rate(goal, r.base_attitude, NO_POINT_T_LEFT_S, gain) if goal is not None else 0.0
+        self._attitude_error = None if goal is None else wrap_angle(goal - r.base_attitude)
+        if self.base_rate_limit:
+            omega0_d = self.limit_base_rate(omega0_d, mass[0, 0], h_theta)
+        self._set_plan(goal, None, None, None, None, 0)
+        self.plan.mode = "evade"
+        self.plan.capture_configuration = None
+        return self.control(r, mass, omega0_d, rates, hold=False)
+
+
+def _all_of(checks: list[Admissible]) -> Admissible | None:
+    """One admissibility check that keeps a point only if every one of ``checks`` does (None: no check)."""
+    if not checks:
+        return None
+    if len(checks) == 1:
+        return checks[0]
+
+    def every(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
+        keep = checks[0](t1, t2, s)
+        for check in checks[1:]:
+            keep = keep & check(t1, t2, s)
+        return keep
+
+    return every
+
+
+class PaperCPCPolicy(CPCPolicy):
+    """The paper's method as published (§3, errata corrected): every addition off unless switched on."""
+
+    name = "cpc-paper"
+    defaults = PAPER_DEFAULTS
