@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 DEFAULT_ENVS = ("SpaceCapture-CaseA-v1", "SpaceCapture-CaseB-v1", "SpaceCapture-CaseC-v1", "SpaceCapture-Random-v1")
-DEFAULT_POLICIES = ("cpc", "gjm", "attitude-hold", "zero")
+DEFAULT_POLICIES = ("cpc", "cpc-paper", "gjm", "attitude-hold", "zero")
 
 
 def is_learner_id(env_id: str) -> bool:

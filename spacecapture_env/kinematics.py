@@ -5,7 +5,7 @@ the end effector is a fixed-length chain of *virtual links* from the origin
 (paper eqs 3–6, 14):  p_e = b̂0·u(θ0) + L̂1·u(θ0+θ1) + L̂2·u(θ0+θ1+θ2), with
 u(φ) = [cos φ, sin φ].  Everything here is plain geometry of that chain:
 Jacobians (eqs 15–18), the base-frame inverse with its damped form (eqs 45–46,
-with the errata of method-notes.md), inverse kinematics, and the workspaces and
+eq 46 corrected as below), inverse kinematics, and the workspaces and
 capture cases of §3.1 (eqs 23–26).
 """
 
@@ -105,7 +105,7 @@ class VirtualManipulator:
 
         The damped form replaces 1/k_s by k_s/(k_s² + λ_s²) with k_s = sin θ2,
         keeping eq 45's matrix (the printed eq 46 has c12/s12 where c1/s1 belong
-        and drops the k_s factor; see method-notes.md, errata).
+        and drops the k_s factor: inverting eq 45's matrix shows both misprints).
         """
         t1, t2 = joint_angles
         s1, c1 = math.sin(t1), math.cos(t1)
