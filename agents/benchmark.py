@@ -1,14 +1,16 @@
 """``spacecapture benchmark``: every policy on every env id, fixed evaluation seeds, one table.
 
     spacecapture benchmark [--episodes 100] [--policies cpc gjm attitude-hold zero] [--envs ...]
-                           [--jobs 2] [--out runs/benchmark]
+                           [--jobs 2] [--backend {local,ray} [--address ADDR]] [--out runs/benchmark]
 
 Policies are the ones named in ``--policies``: scripted policies or saved
 model zips (each on the envs of its own interface, :func:`serves`).  Each
 (policy, env) pair is one :func:`agents.evaluate.evaluate` call on the
 documented evaluation seeds, so the numbers are those ``spacecapture
-evaluate`` prints; pairs run in ``--jobs`` worker processes.  Writes ``benchmark.json`` (every episode) and
-``benchmark.md`` (the README table), both atomically.
+evaluate`` prints; pairs run in ``--jobs`` worker processes (None: one per CPU), or
+as Ray tasks with ``--backend ray`` (:mod:`agents.ray_backend`: the same work function, so the same
+numbers).  Writes ``benchmark.json`` (every episode) and ``benchmark.md`` (the README table), both
+atomically.
 """
 
 from __future__ import annotations
@@ -103,11 +105,17 @@ def run_benchmark(
     policies: list[str],
     envs: list[str],
     out: str | Path,
-    jobs: int = 2,
+    jobs: int | None = 2,
     seed: int = 0,
     command: list[str] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Evaluate every policy on every env; write ``benchmark.json`` and ``benchmark.md`` under ``out``."""
+    """Evaluate every policy on every env; write ``benchmark.json`` and ``benchmark.md`` under ``out``.
+
+    ``backend="ray"``: each (policy, env) pair is a Ray task, on a local Ray of ``jobs`` CPUs (None: the
+    machine's) or on the cluster at ``address``.
+    """
     from spacecapture_env.io import atomic_write_text
 
     from .evaluate import validate_arguments
@@ -116,7 +124,11 @@ def run_benchmark(
         for policy in policies:
             validate_arguments(env_id, policy, episodes, seed, None)
     pairs = [(env_id, policy, episodes, seed) for env_id in envs for policy in policies if serves(policy, env_id)]
-    if jobs > 1:
+    if backend == "ray":
+        from .ray_backend import ray_map
+
+        reports = ray_map(_run_pair, pairs, jobs, address, envs)
+    elif jobs is None or jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             reports = list(pool.map(_run_pair, pairs))
     else:
@@ -149,9 +161,11 @@ def run_learned(
     runs_root: str | Path,
     episodes: int,
     out: str | Path,
-    jobs: int = 2,
+    jobs: int | None = 2,
     ship_to: str | Path | None = None,
     command: list[str] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> dict[str, Any]:
     """Score every finished run under ``runs_root`` beside cpc; write learned.{json,md} and learning_curves.png."""
     from spacecapture_env.io import atomic_write_text
@@ -165,7 +179,13 @@ def run_learned(
     jobs_list = [(str(r), run_info(r)["env_id"], episodes) for r in runs]
     env_ids = sorted({env for _, env, _ in jobs_list})
     expert_jobs = [(env_id, "cpc", episodes, 0) for env_id in env_ids]
-    if jobs > 1:
+    if backend == "ray":
+        from .ray_backend import ray_map, ray_session
+
+        with ray_session(address, jobs):
+            reports = ray_map(_evaluate_run, jobs_list, env_ids=env_ids)
+            experts = ray_map(_run_pair, expert_jobs, env_ids=env_ids)
+    elif jobs is None or jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             reports = list(pool.map(_evaluate_run, jobs_list))
             experts = list(pool.map(_run_pair, expert_jobs))

@@ -198,7 +198,24 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES), help="scripted policies or model zips")
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), help="env ids (default: the four case envs)")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="evaluation seed block (default: 0)")
-    parser.add_argument("--jobs", type=positive_int, default=2, help="worker processes (default: 2)")
+    parser.add_argument(
+        "--jobs",
+        type=positive_int,
+        default=None,
+        help="worker processes (default: 2); with --backend ray, local Ray's CPUs (default: the machine's)",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: a process pool; ray: each (policy, env) pair a Ray task (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the Ray cluster to run on (HEAD:6379 after 'ray start --head', or auto); "
+        "default: a local Ray",
+    )
     parser.add_argument(
         "--out",
         default=DEFAULT_BENCHMARK_OUT,
@@ -216,6 +233,18 @@ def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentPar
 
     if args.no_scripted and args.runs is None:
         parser.error("--no-scripted needs --runs")
+    if args.backend == "ray":
+        from .ray_backend import missing_ray
+
+        if args.address is not None and args.jobs is not None:
+            parser.error("--jobs sets local Ray's CPUs; with --address the cluster's resources decide")
+        problem = missing_ray("--backend ray")
+        if problem:
+            parser.error(problem)
+    elif args.address is not None:
+        parser.error("--address needs --backend ray")
+    jobs = args.jobs if args.jobs is not None or args.backend == "ray" else 2
+    backend = {"backend": args.backend, "address": args.address}
     from .run_checks import check_output_dir
 
     try:
@@ -227,7 +256,7 @@ def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentPar
     if not args.no_scripted:
         try:
             reports = run_benchmark(
-                args.episodes, list(args.policies), args.envs, args.out, args.jobs, args.seed, args.argv
+                args.episodes, list(args.policies), args.envs, args.out, jobs, args.seed, args.argv, **backend
             )
         except ValueError as exc:
             parser.error(str(exc))
@@ -235,7 +264,7 @@ def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentPar
         print(f"wrote {Path(args.out) / 'benchmark.json'} and {Path(args.out) / 'benchmark.md'}")
     if args.runs is not None:
         try:
-            summary = run_learned(args.runs, args.learned_episodes, args.out, args.jobs, args.ship, args.argv)
+            summary = run_learned(args.runs, args.learned_episodes, args.out, jobs, args.ship, args.argv, **backend)
         except ValueError as exc:
             parser.error(str(exc))
         print((Path(args.out) / "learned.md").read_text())
@@ -273,6 +302,21 @@ def run_recipe_command(args: argparse.Namespace, parser: argparse.ArgumentParser
     return run_recipe(args, parser, list(args.argv))
 
 
+# --------------------------------------------------------------------------- sweep
+def add_sweep_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``spacecapture sweep`` (defined in :mod:`agents.sweep`)."""
+    from .sweep import add_sweep_arguments as add
+
+    add(parser)
+
+
+def run_sweep(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """``spacecapture sweep``: trainings and hyper-parameter searches as Ray Tune trials."""
+    from .sweep import run_sweep_command
+
+    return run_sweep_command(args, parser)
+
+
 # --------------------------------------------------------------------------- entry point
 AddArguments = Callable[[argparse.ArgumentParser], None]
 Run = Callable[[argparse.Namespace, argparse.ArgumentParser], int]
@@ -298,6 +342,11 @@ SUBCOMMANDS: dict[str, tuple[str, AddArguments, Run]] = {
         "from scratch or as a residual on cpc (--residual-on cpc)",
         add_recipe_arguments,
         run_recipe_command,
+    ),
+    "sweep": (
+        "train algorithms × envs × seeds, or search hyper-parameters, as Ray Tune trials (each a train run folder)",
+        add_sweep_arguments,
+        run_sweep,
     ),
 }
 
