@@ -15,11 +15,12 @@ import math
 
 import numpy as np
 
+from spacecapture_env.dynamics import REL_TO_ABS
 from spacecapture_env.estimation import TargetKalmanFilter
 from spacecapture_env.kinematics import wrap_angle
 from spacecapture_env.robot import BASE_RATE_TIME_CONSTANT_S
 
-from . import planning
+from . import clearance, planning
 from .planning import Plan
 from .policy_base import Policy
 from .robot_model import Reading, RobotKnowledge, decode
@@ -36,9 +37,22 @@ MOTION_TIME_MARGIN = 1.5  # a chord point is feasible if the target reaches it a
 NO_POINT_T_LEFT_S = 10.0 * planning.T_LEFT_FLOOR_S  # eq 39's t_left while no capture point is feasible yet
 HORIZON_S = 300.0  # how far ahead the predicted line is classified
 CLASSIFY_STEP_S = 1.0
+_CLASSIFY_TIMES = np.arange(0.0, HORIZON_S, CLASSIFY_STEP_S)  # k·CLASSIFY_STEP_S, k = 0 … _CLASSIFY_SAMPLES − 1
+_CLASSIFY_SAMPLES = len(_CLASSIFY_TIMES)
+_DIAGONAL = np.diag_indices(3)
+
 # Rate mode: the planned base acceleration fed forward is ω0d's step-to-step change low-passed over this
 # time (the env's own base-loop time constant): raw, it carries the attitude readings' noise times 1/dt.
 BASE_ACCEL_FILTER_S = BASE_RATE_TIME_CONSTANT_S
+
+try:  # np.linalg.inv's own kernel, without its argument checks (M(φ) is a 3×3 float64 positive definite matrix)
+    from numpy.linalg import _umath_linalg
+
+    def _inverse(matrix: np.ndarray) -> np.ndarray:
+        return _umath_linalg.inv(matrix, signature="d->d")
+
+except ImportError:  # pragma: no cover - another numpy layout
+    _inverse = np.linalg.inv
 
 CaptureChoice = tuple[np.ndarray, np.ndarray, float, float, int]  # (Θ_bst, p_bst, D, time to p_bst (s), N')
 
@@ -70,6 +84,11 @@ class CapturePolicy(Policy):
         self.rate_max = JOINT_RATE_MARGIN * min(k.limits.joint_rate_max)
         self.momentum_max = k.limits.wheel_momentum_max / planning.WHEEL_SAFETY_FACTOR
         self.filter = TargetKalmanFilter(self.dt, k.noise.camera_m, math.radians(k.noise.angle_deg))
+        self._joint_torque_max = np.array(k.limits.joint_torque_max)
+        self._joint_torque_min = -self._joint_torque_max
+        self._joint_rate_max = np.array(k.limits.joint_rate_max)
+        self._dynamics: tuple[tuple[float, ...], np.ndarray, np.ndarray] | None = None  # (q, φ_k − φ_l, M(φ))
+        self._workspace_radii = (self.vm.gws_radius, self.vm.cws_radius, self.vm.rws_radius)
         self.reset()
 
     def reset(self) -> None:
@@ -126,7 +145,7 @@ class CapturePolicy(Policy):
         self.steps += 1
         self.t += self.dt
         q = (r.base_attitude, r.joint_angles[0], r.joint_angles[1])
-        mass = self.model.relative_mass_matrix(q)
+        mass = self.relative_mass_matrix(q)
         h_theta = mass[0, 1:]
         unsure = self.wait_for_estimate and self.filter.velocity_sigma > VELOCITY_SIGMA_TO_PLAN
         if self.filter.updates < WARMUP_STEPS or unsure:
@@ -190,9 +209,9 @@ class CapturePolicy(Policy):
         if self._attitude_error is not None:
             # Never faster than the wheel can brake to rest at the goal: ω² ≤ 2·α·|Δθ0|.
             top = min(top, math.sqrt(2.0 * accel * abs(self._attitude_error)))
-        omega0_d = float(np.clip(omega0_d, -top, top))
+        omega0_d = float(min(max(omega0_d, -top), top))
         step = accel * self.dt
-        return float(np.clip(omega0_d, self._omega0_d_prev - step, self._omega0_d_prev + step))
+        return float(min(max(omega0_d, self._omega0_d_prev - step), self._omega0_d_prev + step))
 
     def limit_arm_momentum_change(self, rates: np.ndarray, h_theta: np.ndarray) -> np.ndarray:
         """Scale Θ̇d so the arm's momentum H_Θ·Θ̇ changes no faster than the wheel can absorb (our addition)."""
@@ -209,9 +228,33 @@ class CapturePolicy(Policy):
         return rates
 
     def classify(self, p: np.ndarray, v: np.ndarray, attitude: float) -> str:
-        """Case A–D of the predicted line against the workspaces at ``attitude`` (rad) (paper Fig. 3)."""
-        times = np.arange(0.0, HORIZON_S, CLASSIFY_STEP_S)
-        return self.vm.classify_points(p[None, :] + times[:, None] * v[None, :], attitude)
+        """Case A–D of the predicted line against the workspaces at ``attitude`` (rad) (paper Fig. 3).
+
+        The line is sampled every ``CLASSIFY_STEP_S`` over ``HORIZON_S``.  Each workspace test is
+        decided from the few samples nearest the line's closest approach (the distance is convex
+        along the line); only a sample within 1e-9 m of a workspace's edge sends it to the full test.
+        """
+        p0, p1, v0, v1 = float(p[0]), float(p[1]), float(v[0]), float(v[1])
+        gws, cws, rws = self._workspace_radii
+        inside = clearance.samples_within_circle(p0, p1, v0, v1, 0.0, 0.0, gws, _CLASSIFY_SAMPLES, CLASSIFY_STEP_S)
+        if inside is None:
+            return self._classify_all_samples(p, v, attitude)
+        if inside:
+            return "A"
+        b0 = self.vm.b0_hat
+        c0, c1 = b0 * math.cos(attitude), b0 * math.sin(attitude)
+        inside = clearance.samples_within_circle(p0, p1, v0, v1, c0, c1, cws, _CLASSIFY_SAMPLES, CLASSIFY_STEP_S)
+        if inside is None:
+            return self._classify_all_samples(p, v, attitude)
+        if inside:
+            return "B"
+        inside = clearance.samples_within_circle(p0, p1, v0, v1, 0.0, 0.0, rws, _CLASSIFY_SAMPLES, CLASSIFY_STEP_S)
+        if inside is None:
+            return self._classify_all_samples(p, v, attitude)
+        return "C" if inside else "D"
+
+    def _classify_all_samples(self, p: np.ndarray, v: np.ndarray, attitude: float) -> str:
+        return self.vm.classify_points(p[None, :] + _CLASSIFY_TIMES[:, None] * v[None, :], attitude)
 
     def _set_plan(self, goal, config, point, dexterity, t_left, feasible) -> None:
         self.plan = Plan(
@@ -229,7 +272,7 @@ class CapturePolicy(Policy):
         """Seconds the arm needs to get to ``config`` at its planned joint speed (with margin)."""
         if config is None:
             return 0.0
-        travel = float(np.max(np.abs([wrap_angle(a - b) for a, b in zip(config, r.joint_angles, strict=True)])))
+        travel = float(max(abs(wrap_angle(a - b)) for a, b in zip(config, r.joint_angles, strict=True)))
         return MOTION_TIME_MARGIN * travel / self.rate_max
 
     def rate_action(
@@ -256,7 +299,7 @@ class CapturePolicy(Policy):
         self._omega0_d_prev = omega0_d
         self._arm_momentum_prev = arm_momentum
         base = (omega0_d + lead) / lim.base_rate_max if self.uses_wheel else 0.0
-        return np.array([base, *(rates_d / np.array(lim.joint_rate_max))]).clip(-1.0, 1.0)
+        return np.array([base, *(rates_d / self._joint_rate_max)]).clip(-1.0, 1.0)
 
     # --- eq 53 with coordination ---------------------------------------------------------
     def control(self, r: Reading, mass: np.ndarray, omega0_d: float, rates_d: np.ndarray, hold: bool) -> np.ndarray:
@@ -274,13 +317,14 @@ class CapturePolicy(Policy):
                 rates_d = rates_d / excess
                 self.replans += 1
                 self.plan.replans = self.replans
-        kd = np.diag(mass)[1:] / JOINT_TIME_CONSTANT_S
+        kd = mass.diagonal()[1:] / JOINT_TIME_CONSTANT_S
         joint_d = r.joint_angles + rates_d * self.dt  # eq 52
         tau_m = JOINT_KP * (joint_d - r.joint_angles) + kd * (rates_d - r.joint_rates)
-        tau_m = np.clip(tau_m, -np.array(lim.joint_torque_max), np.array(lim.joint_torque_max))
+        torque_max = self._joint_torque_max
+        tau_m = np.minimum(np.maximum(tau_m, self._joint_torque_min), torque_max)
         if not self.uses_wheel:
             self._planned_attitude = None
-            return np.array([0.0, *(tau_m / np.array(lim.joint_torque_max))])
+            return np.array([0.0, *(tau_m / torque_max)])
 
         kd0 = mass[0, 0] / BASE_TIME_CONSTANT_S
         attitude_d = r.base_attitude + omega0_d * self.dt  # eq 41
@@ -291,8 +335,7 @@ class CapturePolicy(Policy):
         qd = (r.base_rate, *r.joint_rates)
         pd = BASE_KP * (attitude_d - r.base_attitude) + kd0 * (omega0_d - r.base_rate)
         # Feed-forward (§3.6): the wheel torque that gives the planned base acceleration despite the arm's torques.
-        ff_none = self.model.wheel_torque_for_base_acceleration(q, qd, (0.0, 0.0), alpha_d)
-        ff_full = self.model.wheel_torque_for_base_acceleration(q, qd, tau_m, alpha_d)
+        ff_none, ff_full = self.wheel_torques_for_base_acceleration(q, qd, ((0.0, 0.0), tau_m), alpha_d)
         tau_max = lim.wheel_torque_max
         scale = 1.0
         if self.arm_torque_cut and abs(pd + ff_full) > tau_max:
@@ -303,9 +346,46 @@ class CapturePolicy(Policy):
                 scale = 0.0
             else:
                 bound = math.copysign(tau_max, slope)
-                scale = float(np.clip((bound - base) / slope, 0.0, 1.0))
+                scale = min(max((bound - base) / slope, 0.0), 1.0)
         tau_m = tau_m * scale
         tau_b = pd + ff_none + scale * (ff_full - ff_none)
         self._omega0_d_prev = omega0_d
         self._planned_attitude = attitude_d
-        return np.array([np.clip(tau_b / tau_max, -1.0, 1.0), *(tau_m / np.array(lim.joint_torque_max))])
+        return np.array([min(max(tau_b / tau_max, -1.0), 1.0), *(tau_m / torque_max)])
+
+    # --- the model's dynamics, once per decision ---------------------------------------------
+    def relative_mass_matrix(self, q: tuple[float, float, float]) -> np.ndarray:
+        """The model's ``relative_mass_matrix(q)``, keeping φ, φ_k − φ_l and M(φ) for this decision's feed-forward.
+
+        M(φ) is the model's ``mass_matrix(φ)`` by the same operations (its angle differences are kept).
+        """
+        model = self.model
+        phi = REL_TO_ABS @ np.asarray(q, dtype=float)
+        diff = phi[:, None] - phi[None, :]
+        mm = model.coupling * np.cos(diff)
+        mm[_DIAGONAL] += model.body_inertias
+        self._dynamics = (tuple(q), diff, mm)
+        locked = mm.copy()
+        locked[0, 0] += self.model.rotor_inertia
+        return REL_TO_ABS.T @ locked @ REL_TO_ABS
+
+    def wheel_torques_for_base_acceleration(
+        self,
+        q: tuple[float, ...],
+        qd: tuple[float, ...],
+        joint_torques: tuple[tuple[float, float] | np.ndarray, ...],
+        base_acceleration: float,
+    ) -> list[float]:
+        """The model's ``wheel_torque_for_base_acceleration`` for each of ``joint_torques``: M(φ) inverted once."""
+        if self._dynamics is None or self._dynamics[0] != tuple(q):
+            self.relative_mass_matrix(q)
+        _, diff, mm = self._dynamics
+        rates = REL_TO_ABS @ np.asarray(qd, dtype=float)
+        centrifugal = (self.model.coupling * np.sin(diff)) @ (rates * rates)
+        inv = _inverse(mm)
+        out = []
+        for tau in joint_torques:
+            generalized = np.array([-tau[0], tau[0] - tau[1], tau[1]])
+            free_accel = float((inv @ (generalized - centrifugal))[0])
+            out.append((base_acceleration - free_accel) / float(inv[0, 0]))
+        return out

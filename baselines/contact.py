@@ -17,7 +17,7 @@ import numpy as np
 from spacecapture_env.dynamics import FreeFloatingModel
 from spacecapture_env.params import RobotParams
 
-from .planning import _point_segment_distances
+from .clearance import _point_segment_distances
 
 CONTACT_SAMPLE_M = 0.05  # target travel between two contact tests (m)
 MAX_CONTACT_SAMPLES = 2000  # bounds the cost of one test of a slow target

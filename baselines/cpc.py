@@ -20,6 +20,7 @@ In rate mode both command Θ̇d and ω0d (within the ±base_rate_max a rate acti
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -27,7 +28,7 @@ import numpy as np
 
 from spacecapture_env.kinematics import wrap_angle
 
-from . import contact, planning
+from . import chord, contact, planning
 from .capture import MOTION_TIME_MARGIN, NO_POINT_T_LEFT_S, WARMUP_STEPS, CaptureChoice, CapturePolicy
 from .robot_model import Reading, RobotKnowledge
 
@@ -107,10 +108,16 @@ class CPCPolicy(CapturePolicy):
         if self.collision_aware:
             checks.append(self.contact_check(r, p, v, attitude))
         admissible = _all_of(checks)
-        first = planning.best_capture_configuration(*args, prefer=prefer, admissible=admissible)
-        if first is None and admissible is not None:
-            first = planning.best_capture_configuration(*args, prefer=prefer)  # nothing clear: best effort
-            admissible = None
+        # One chord grid (inverse kinematics, D) per decision; every question below is asked of it, and
+        # each point's admissibility is computed at most once.
+        candidates = chord.chord_candidates(*args)
+        if candidates is None:
+            return None
+        memo = None if admissible is None else candidates.memo(admissible)
+        first = candidates.best(prefer=prefer, admissible=memo)
+        if first is None and memo is not None:
+            first = candidates.best(prefer=prefer)  # nothing clear: best effort
+            memo = None
             if first is not None and self.collision_aware:
                 self.evading = True  # the target would touch the robot before any capture point: clear its path
                 return None
@@ -118,12 +125,12 @@ class CPCPolicy(CapturePolicy):
             return first
         # Keep only chord points the arm can reach in time (travel time with margin); if none, the best effort.
         earliest = self.earliest_capture_time(r, first[0], attitude)
-        timed = planning.best_capture_configuration(*args, earliest_s=earliest, prefer=prefer, admissible=admissible)
+        timed = candidates.best(earliest, prefer=prefer, admissible=memo)
         return timed if timed is not None else first
 
     def path_clearance_check(self, p: np.ndarray, v: np.ndarray, attitude: float) -> Admissible:
         """``admissible(θ1, θ2, s)`` for :func:`planning.best_capture_configuration`: the arm clear of the path."""
-        speed = float(np.linalg.norm(v))
+        speed = math.sqrt(float(v @ v))  # np.linalg.norm: the same dot product
         direction = v / speed if speed > 0 else v
         params = self.knowledge.params
         clearance = self.knowledge.target_radius + params.link_radius + ARM_CLEARANCE_MARGIN_M

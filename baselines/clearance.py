@@ -1,0 +1,225 @@
+"""Sampled clearance tests, decided from the few samples that can decide them (our additions' geometry).
+
+* :func:`arm_clears_path` — whether a capture configuration's arm stays clear of the target's
+  incoming path, sampled every ``sample_m`` along it;
+* :func:`samples_within_circle` — whether a sampled line comes within a circle (the capture case).
+
+Both distances are convex along the line, so the samples around the continuous nearest point
+decide; a sample within :data:`EDGE_MARGIN_M` of the threshold sends the question to the plain
+computation over every sample, so the verdicts are exactly those of measuring every sample.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from spacecapture_env.dynamics import FreeFloatingModel
+
+EDGE_MARGIN_M = 1e-9  # a sampled distance this near a threshold is measured the long way (exactly as before)
+
+
+def samples_within_circle(
+    p0: float, p1: float, v0: float, v1: float, c0: float, c1: float, radius: float, n: int, step: float
+) -> bool | None:
+    """Whether any point p + k·step·v, k = 0 … n − 1, lies within ``radius`` of c (m).
+
+    The distance is convex along the line, so the samples around the closest approach decide; None
+    when the nearest is within :data:`EDGE_MARGIN_M` of the circle (or the line barely moves): then
+    the caller tests every sample.
+    """
+    a = v0 * v0 + v1 * v1
+    if not a > 1e-12:
+        return None
+    r0, r1 = p0 - c0, p1 - c1
+    k = -(r0 * v0 + r1 * v1) / a / step
+    k = 0 if k <= 0.0 else (n - 1 if k >= n - 1 else math.floor(k))
+    nearest = math.inf
+    for j in (k, k + 1 if k < n - 1 else k):
+        t = j * step
+        gap = math.hypot(r0 + t * v0, r1 + t * v1)
+        if gap < nearest:
+            nearest = gap
+    if abs(nearest - radius) <= EDGE_MARGIN_M:
+        return None
+    return nearest < radius
+
+
+def arm_clears_path(
+    model: FreeFloatingModel,
+    base_attitude: float,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    capture_s: np.ndarray,
+    path_start: np.ndarray,
+    path_direction: np.ndarray,
+    clearance: float,
+    gripper_length: float,
+    sample_m: float = 0.05,
+) -> np.ndarray:
+    """Mask of capture configurations whose arm stays ``clearance`` (m) from the target's incoming path.
+
+    Our addition: a capture configuration whose link 1 or link 2 (less its gripper) lies across the
+    path the target travels *before* reaching the capture point would be hit first (the env ends such
+    an episode as a collision).  Candidate i captures at path parameter ``capture_s[i]`` (m from
+    ``path_start`` along the unit ``path_direction``); the path is tested at the samples s = k·``sample_m``
+    (k = 0, 1, …) short of ``capture_s[i] − clearance − gripper_length`` (nearer samples are the
+    gripper's business).
+
+    The distance from the path point at s to a link is convex in s, so over the samples it is least at
+    one of those around the least distance's s (the link's crossing of the path, or its end nearest the
+    path): only a few samples per link are measured, not the whole path.
+    """
+    (w00, w01, w02), (w10, w11, w12), (w20, w21, w22) = _arm_point_weights(model, gripper_length)
+    dx, dy = float(path_direction[0]), float(path_direction[1])
+    sx, sy = float(path_start[0]), float(path_start[1])
+    # In the path's frame (along it from its start, across it) a point Σ_k W[j, k]·u(φ_k) is
+    # Σ_k W[j, k]·(cos, sin)(φ_k − heading) less the start's own coordinates.
+    heading = math.atan2(dy, dx)
+    a0 = base_attitude - heading
+    c0, s0 = math.cos(a0), math.sin(a0)
+    start_s, start_h = sx * dx + sy * dy, sy * dx - sx * dy
+    j1s0, j1h0 = w00 * c0 - start_s, w00 * s0 - start_h
+    j2s0, j2h0 = w10 * c0 - start_s, w10 * s0 - start_h
+    ws0, wh0 = w20 * c0 - start_s, w20 * s0 - start_h
+    far = clearance + EDGE_MARGIN_M
+    clear: list[bool | None] = []
+    unsure = []
+    for row, (th1, th2, s_capture) in enumerate(zip(t1.tolist(), t2.tolist(), capture_s.tolist(), strict=True)):
+        # The last tested sample: the largest k with k·sample_m < limit (none when limit ≤ 0).
+        limit = s_capture - clearance - gripper_length
+        if not limit > 0.0:
+            clear.append(True)
+            continue
+        last = math.ceil(limit / sample_m) - 1
+        if last * sample_m >= limit:
+            last -= 1
+        if (last + 1) * sample_m < limit:
+            last += 1
+        a1 = a0 + th1
+        a2 = a1 + th2
+        c1, s1, c2, s2 = math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2)
+        ends = (  # joint 1, joint 2, wrist: (along, across) each
+            j1s0 + w01 * c1 + w02 * c2,
+            j1h0 + w01 * s1 + w02 * s2,
+            j2s0 + w11 * c1 + w12 * c2,
+            j2h0 + w11 * s1 + w12 * s2,
+            ws0 + w21 * c1 + w22 * c2,
+            wh0 + w21 * s1 + w22 * s2,
+        )
+        verdict: bool | None = True
+        for k in (0, 2):  # link 1 (joint 1 – joint 2), link 2 (joint 2 – wrist)
+            a_s, a_h, b_s, b_h = ends[k], ends[k + 1], ends[k + 2], ends[k + 3]
+            # Where along the path the link comes nearest it: its crossing, else its end nearest the path.
+            dh = a_h - b_h
+            if a_h * b_h <= 0.0 and dh != 0.0:
+                s_near = a_s + (b_s - a_s) * (a_h / dh)
+            else:
+                abs_a = a_h if a_h >= 0.0 else -a_h
+                abs_b = b_h if b_h >= 0.0 else -b_h
+                if abs_a > far and abs_b > far:
+                    continue  # the whole link stays off the path's line
+                s_near = a_s if abs_a <= abs_b else b_s
+            j = s_near / sample_m
+            j = 0 if j <= 0.0 else (last if j >= last else math.floor(j))
+            ab_s, ab_h = b_s - a_s, b_h - a_h
+            denom = ab_s * ab_s + ab_h * ab_h
+            if denom < 1e-12:
+                denom = 1e-12
+            nearest = math.inf
+            for sample in (j, j + 1 if j < last else j):  # the samples around it
+                rel_s = sample * sample_m - a_s
+                u = (rel_s * ab_s - a_h * ab_h) / denom
+                u = 0.0 if u <= 0.0 else (1.0 if u >= 1.0 else u)
+                gap = math.hypot(rel_s - u * ab_s, -a_h - u * ab_h)
+                if gap < nearest:
+                    nearest = gap
+            if -EDGE_MARGIN_M <= nearest - clearance <= EDGE_MARGIN_M:
+                verdict = None  # too near the clearance to call here
+            elif nearest <= clearance:
+                verdict = False
+                break
+        if verdict is None:
+            unsure.append(row)
+        clear.append(verdict)
+    if unsure:  # a sample within EDGE_MARGIN_M of the clearance: every sample, measured as before
+        index = np.array(unsure)
+        exact = _arm_clears_path_every_sample(
+            model,
+            base_attitude,
+            t1[index],
+            t2[index],
+            capture_s[index],
+            path_start,
+            path_direction,
+            clearance,
+            gripper_length,
+            sample_m,
+        )
+        for i, verdict in zip(unsure, exact.tolist(), strict=True):
+            clear[i] = verdict
+    return np.array(clear, dtype=bool)
+
+
+def _arm_clears_path_every_sample(
+    model: FreeFloatingModel,
+    base_attitude: float,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    capture_s: np.ndarray,
+    path_start: np.ndarray,
+    path_direction: np.ndarray,
+    clearance: float,
+    gripper_length: float,
+    sample_m: float,
+) -> np.ndarray:
+    """:func:`arm_clears_path` measured at every path sample (its reference, and its fallback at the edge)."""
+    n = len(t1)
+    phi = np.stack([np.full(n, base_attitude), base_attitude + t1, base_attitude + t1 + t2], axis=1)  # n×3
+    ux, uy = np.cos(phi), np.sin(phi)
+    com = model.com_coeffs  # r_i = Σ_k C[i,k] u(φ_k)
+    p = model.params
+    link1 = np.stack([ux @ com[1], uy @ com[1]], axis=1)
+    link2 = np.stack([ux @ com[2], uy @ com[2]], axis=1)
+    joint1 = np.stack([ux @ com[0], uy @ com[0]], axis=1) + p.base_to_joint1 * np.stack([ux[:, 0], uy[:, 0]], axis=1)
+    joint2 = link1 + p.com_to_next[0] * np.stack([ux[:, 1], uy[:, 1]], axis=1)
+    wrist = link2 + (p.com_to_next[1] - gripper_length) * np.stack([ux[:, 2], uy[:, 2]], axis=1)
+    path_s = np.arange(0.0, max(float(capture_s.max()), 0.0) + sample_m, sample_m)
+    points = path_start[None, :] + path_direction[None, :] * path_s[:, None]  # K×2
+    tested = path_s[None, :] < (capture_s - clearance - gripper_length)[:, None]  # n×K
+    clear = np.ones(n, bool)
+    for a, b in ((joint1, joint2), (joint2, wrist)):
+        dist = _point_segment_distances(points, a, b)  # n×K
+        clear &= np.all((dist > clearance) | ~tested, axis=1)
+    return clear
+
+
+_ARM_WEIGHTS: dict[int, tuple[FreeFloatingModel, float, tuple[tuple[float, float, float], ...]]] = {}
+
+
+def _arm_point_weights(model: FreeFloatingModel, gripper_length: float) -> tuple[tuple[float, float, float], ...]:
+    """W (3×3): joint 1, joint 2 and the wrist (where the gripper begins) are Σ_k W[j, k]·u(φ_k) (m)."""
+    entry = _ARM_WEIGHTS.get(id(model))
+    if entry is not None and entry[0] is model and entry[1] == gripper_length:
+        return entry[2]
+    p = model.params
+    weights = model.com_coeffs.copy()
+    weights[0, 0] += p.base_to_joint1
+    weights[1, 1] += p.com_to_next[0]
+    weights[2, 2] += p.com_to_next[1] - gripper_length
+    rows = tuple(tuple(row) for row in weights.tolist())
+    if len(_ARM_WEIGHTS) > 64:
+        _ARM_WEIGHTS.clear()
+    _ARM_WEIGHTS[id(model)] = (model, gripper_length, rows)
+    return rows
+
+
+def _point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (n×K) from each of K points to each of n segments a[i]–b[i]."""
+    ab = b - a  # n×2
+    rel = points[None, :, :] - a[:, None, :]  # n×K×2
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    u = np.clip(np.einsum("ikj,ij->ik", rel, ab) / denom[:, None], 0.0, 1.0)
+    closest = a[:, None, :] + u[..., None] * ab[:, None, :]
+    return np.linalg.norm(points[None, :, :] - closest, axis=2)
