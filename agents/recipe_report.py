@@ -122,13 +122,16 @@ def main(argv: list[str] | None = None) -> int:
         f"| cpc (expert) | – | {mean:.0f} [{lo:.0f}, {hi:.0f}] | {_outcomes(expert)} | "
         f"{expert['aggregate']['time_to_capture']['mean']:.1f} | – |"
     )
-    per_seed = [float(r["aggregate"]["success_rate"]["mean"]) for r in reports]
-    stats = stratified_bootstrap_iqm({"success": per_seed})
-    lines += [
-        "",
-        f"IQM of the per-seed success rates over {len(per_seed)} seeds: {100 * stats['iqm']:.0f} % "
-        f"[{100 * stats['ci_low']:.0f}, {100 * stats['ci_high']:.0f}] (stratified bootstrap, rliable).",
-    ]
+    by_kind: dict[str, list[float]] = {}  # one aggregate per kind of agent: never pool scratch with residual
+    for run_dir, report in zip(args.runs, reports, strict=True):
+        by_kind.setdefault(run_kind(run_dir), []).append(float(report["aggregate"]["success_rate"]["mean"]))
+    lines.append("")
+    for kind, per_seed in by_kind.items():
+        stats = stratified_bootstrap_iqm({"success": per_seed})
+        lines.append(
+            f"{kind}: IQM of the per-seed success rates over {len(per_seed)} seed(s): {100 * stats['iqm']:.0f} % "
+            f"[{100 * stats['ci_low']:.0f}, {100 * stats['ci_high']:.0f}] (stratified bootstrap, rliable)."
+        )
     args.out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out / "report.md", "\n".join(lines) + "\n")
     _plot(args.runs, selections, float(expert["aggregate"]["success_rate"]["mean"]), args.out / "sample_efficiency.png")
