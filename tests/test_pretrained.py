@@ -12,7 +12,8 @@ from agents.sb3_loading import read_sidecar
 
 PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
 MODELS = sorted(str(p) for p in PRETRAINED.glob("*.zip"))
-RECIPE = str(PRETRAINED / "ppo-recipe-Paper-Learn.zip")  # the one model shipped (README, Learned agents)
+RECIPE = str(PRETRAINED / "ppo-recipe-Paper-Learn.zip")  # from scratch (README, Learned agents)
+RESIDUAL = str(PRETRAINED / "ppo-residual-Paper-Learn.zip")  # expert-guided: a correction on cpc
 SHORT = {"time_limit_s": 5.0}
 RANDOM_SHORTEST = {"time_limit_s": 85.0}  # the shortest episode a random-case id accepts
 
@@ -21,9 +22,9 @@ def read_env(path):
     return str(read_sidecar(path).get("env_id", ""))
 
 
-def test_only_the_recipe_model_is_shipped():
+def test_only_the_v1_learner_models_are_shipped():
     # The v0 PPO/SAC models scored 0 % and were withdrawn with v1's dynamics: none may come back unnoticed.
-    assert MODELS == [RECIPE]
+    assert MODELS == sorted([RECIPE, RESIDUAL])
     assert all(not read_env(m).endswith("-v0") for m in MODELS)
 
 
@@ -52,6 +53,15 @@ def test_shipped_model_evaluates_like_the_expert():
     assert learned["env_mismatch"] is None
     expert = evaluate("SpaceCapture-Paper-Learn-v1", "cpc", 1, env_kwargs=SHORT, progress=False)
     assert learned["per_episode"][0].keys() == expert["per_episode"][0].keys()
+
+
+def test_the_shipped_residual_is_cpc_plus_its_correction():
+    from agents.residual import ResidualPolicy
+
+    env = gym.make("SpaceCapture-Paper-Learn-v1", **SHORT)
+    policy = load_policy(RESIDUAL, env)
+    assert isinstance(policy, ResidualPolicy) and policy.describe()["residual"]["expert"] == "cpc"
+    env.close()
 
 
 def test_benchmark_pairs_models_only_with_envs_of_their_interface():
