@@ -19,6 +19,7 @@ from typing import Any
 
 from .algorithms import ALGORITHMS, TRAINABLE, algorithm
 from .hyperparam_checks import (
+    HER_BUFFER_CLASSES,
     Checker,
     boolean,
     choice,
@@ -31,6 +32,7 @@ from .hyperparam_checks import (
     normalize,
     optional,
     reject_unknown,
+    replay_buffer_kwargs,
     schedule,
     target_entropy,
     timesteps,
@@ -104,6 +106,9 @@ MAX_ENTROPY_SCHEMA: dict[str, Checker] = {  # SAC and TQC: a squashed Gaussian a
     "target_entropy": target_entropy,
     "use_sde": boolean,
     "sde_sample_freq": int_in(1, also=(-1,)),
+    # Hindsight experience replay for the goal observation (obs_mode="goal"; agents/hyperparams/her.yml).
+    "replay_buffer_class": choice(*HER_BUFFER_CLASSES),
+    "replay_buffer_kwargs": replay_buffer_kwargs,
 }
 ALGO_SCHEMAS: dict[str, dict[str, Checker]] = {
     "ppo": ON_POLICY_SCHEMA,
@@ -185,7 +190,28 @@ def _policy_default(params: Mapping[str, Any], algo: str, key: str) -> Any:
     return (params.get("policy_kwargs") or {}).get(key, SB3_POLICY_DEFAULTS[algo][key])
 
 
+def _check_her(out: Mapping[str, Any], where: str) -> None:
+    """HER's settings go together: the Dict policy, one frame, no VecNormalize."""
+    if "replay_buffer_kwargs" in out and "replay_buffer_class" not in out:
+        raise ValueError(f"{where}: 'replay_buffer_kwargs' needs 'replay_buffer_class: HerReplayBuffer'")
+    if "replay_buffer_class" not in out:
+        return
+    if out.get("policy") != "MultiInputPolicy":
+        raise ValueError(
+            f"{where}: 'replay_buffer_class' HerReplayBuffer needs 'policy: MultiInputPolicy' (it reads the goal "
+            f"observation's Dict), got {out.get('policy', 'the default MlpPolicy')!r}"
+        )
+    if out.get("frame_stack", 1) != 1:
+        raise ValueError(f"{where}: 'frame_stack' must be 1 with HerReplayBuffer (goals are relabelled per frame)")
+    if out.get("normalize", False) is not False:
+        raise ValueError(
+            f"{where}: 'normalize' must be false with HerReplayBuffer (the run's statistics files and the "
+            "evaluator's adapter hold one observation array, not a Dict)"
+        )
+
+
 def _check_combinations(out: Mapping[str, Any], algo: str, where: str) -> None:
+    _check_her(out, where)
     if algo in ON_POLICY:
         n_steps, n_envs, batch = _default(out, algo, "n_steps"), out.get("n_envs", 1), _default(out, algo, "batch_size")
         if not MIN_ROLLOUT_STEPS <= n_steps * n_envs <= MAX_ROLLOUT_STEPS:
@@ -219,7 +245,8 @@ def validate_hyperparams(params: Mapping[str, Any], algo: str, where: str = "hyp
 
     Also checks what only a combination can break: an on-policy
     ``batch_size`` must not exceed ``n_steps × n_envs`` (one rollout), which
-    must hold at least 2 steps; TQC's ``top_quantiles_to_drop_per_net`` must
+    must hold at least 2 steps; HerReplayBuffer needs ``MultiInputPolicy``,
+    ``frame_stack`` 1 and ``normalize`` false; TQC's ``top_quantiles_to_drop_per_net`` must
     stay below ``policy_kwargs.n_quantiles``; RecurrentPPO's ``shared_lstm``
     excludes ``enable_critic_lstm``.
     """

@@ -34,7 +34,9 @@ class Algorithm:
     class_name: str  # the class in that package
     off_policy: bool  # learns from a replay buffer, saved beside each checkpoint for --resume
     recurrent: bool  # keeps an LSTM state through an episode (predict's state and episode_start)
-    policies: tuple[str, ...]  # policy aliases the safe loader rebuilds by name; the first is the default
+    # Policy aliases the safe loader rebuilds by name; the first is the default.  SAC's and TQC's
+    # MultiInputPolicy reads a Dict observation (obs_mode="goal", with HER: agents/hyperparams/her.yml).
+    policies: tuple[str, ...]
     policy_module: str  # module of those policies' class, as a zip's plain copy of the pickle names it
     trainable: bool = False  # a choice of spacecapture train (a schema and agents/hyperparams/<name>.yml)
     behaviour_cloning: bool = False  # agents.bc.pretrain knows its actor (--bc-demos)
@@ -50,7 +52,8 @@ _SPECS = (
         policy_module="stable_baselines3.common.policies", trainable=True, behaviour_cloning=True,
     ),
     Algorithm(
-        name="sac", package=SB3, class_name="SAC", off_policy=True, recurrent=False, policies=("MlpPolicy",),
+        name="sac", package=SB3, class_name="SAC", off_policy=True, recurrent=False,
+        policies=("MlpPolicy", "MultiInputPolicy"),
         policy_module="stable_baselines3.sac.policies", trainable=True, behaviour_cloning=True,
     ),
     Algorithm(
@@ -58,7 +61,8 @@ _SPECS = (
         policy_module="stable_baselines3.td3.policies", trainable=True, behaviour_cloning=True,
     ),
     Algorithm(
-        name="tqc", package=SB3_CONTRIB, class_name="TQC", off_policy=True, recurrent=False, policies=("MlpPolicy",),
+        name="tqc", package=SB3_CONTRIB, class_name="TQC", off_policy=True, recurrent=False,
+        policies=("MlpPolicy", "MultiInputPolicy"),
         policy_module="sb3_contrib.tqc.policies", trainable=True,
     ),
     Algorithm(

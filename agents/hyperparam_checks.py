@@ -36,8 +36,8 @@ ZOO_UNSUPPORTED = {
     "env_wrapper": "it imports a wrapper class by name",
     "vec_env_wrapper": "it imports a wrapper class by name",
     "callback": "it imports callback classes by name",
-    "replay_buffer_class": "it imports a class by name",
-    "replay_buffer_kwargs": "it is evaluated as Python",
+    "replay_buffer_class": "it imports a class by name; SAC and TQC take replay_buffer_class: HerReplayBuffer",
+    "replay_buffer_kwargs": "it is evaluated as Python; SAC and TQC take HerReplayBuffer's",
     "monitor_kwargs": "it is evaluated as Python",
     "env_kwargs": "pass them with --env-kwargs JSON",
 }
@@ -248,6 +248,27 @@ NORMALIZE_SCHEMA: dict[str, Checker] = {
 }
 
 
+# Hindsight experience replay (SB3's HerReplayBuffer), rl_zoo3's keys replay_buffer_class / replay_buffer_kwargs.
+HER_BUFFER_CLASSES = ("HerReplayBuffer",)  # the one class the name may give (rl_zoo3 evaluates it; this maps it)
+GOAL_SELECTION_STRATEGIES = ("future", "final", "episode")
+MAX_SAMPLED_GOALS = 64  # virtual transitions per real one; the HER paper uses 4, beyond ~16 real ones vanish
+HER_KWARGS_SCHEMA: dict[str, Checker] = {
+    "n_sampled_goal": int_in(1, MAX_SAMPLED_GOALS),
+    "goal_selection_strategy": choice(*GOAL_SELECTION_STRATEGIES),
+}
+
+
+def replay_buffer_kwargs(where: str, key: str, value: Any) -> dict[str, Any]:
+    """HerReplayBuffer's ``n_sampled_goal`` and ``goal_selection_strategy`` (rl_zoo3's ``"dict(...)"`` string)."""
+    value = zoo_expression(where, key, value)
+    if isinstance(value, Mapping) and "copy_info_dict" in value:
+        raise ValueError(
+            f"{where_key(where, key)}: 'copy_info_dict' is not supported (the env's compute_reward does not read "
+            "info, and info dicts cannot be checkpointed without pickle)"
+        )
+    return mapping(HER_KWARGS_SCHEMA)(where, key, value)
+
+
 def zoo_expression(where: str, key: str, value: Any) -> Any:
     """rl_zoo3's string form (``"dict(...)"``, ``"{'k': v}"``) read as a literal, never evaluated."""
     if isinstance(value, str):
@@ -292,6 +313,9 @@ def reject_unknown(keys: Mapping[str, Any], allowed: Any, where: str) -> None:
 
 
 __all__ = [
+    "GOAL_SELECTION_STRATEGIES",
+    "HER_BUFFER_CLASSES",
+    "HER_KWARGS_SCHEMA",
     "NORMALIZE_SCHEMA",
     "PROJECT_OPTIONS",
     "SCHEDULE_PATTERN",
@@ -310,6 +334,7 @@ __all__ = [
     "normalize",
     "optional",
     "reject_unknown",
+    "replay_buffer_kwargs",
     "schedule",
     "shown",
     "target_entropy",

@@ -198,6 +198,10 @@ def model_kwargs(params: Mapping[str, Any], algo: str, action_dim: int) -> dict[
     for key in ("clip_range", "clip_range_vf"):
         if kwargs.get(key) is not None:
             kwargs[key] = _schedule_value(kwargs[key])
+    if kwargs.get("replay_buffer_class") == "HerReplayBuffer":
+        from stable_baselines3 import HerReplayBuffer
+
+        kwargs["replay_buffer_class"] = HerReplayBuffer
     if isinstance(kwargs.get("train_freq"), list):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])
     policy_kwargs = dict(kwargs.get("policy_kwargs") or {})

@@ -25,9 +25,10 @@ The algorithms, their classes and the policy classes rebuilt by name are
 :mod:`agents.algorithms`' (Stable-Baselines3's, and sb3-contrib's TQC and
 RecurrentPPO, whose zips have the same layout).
 
-Replay buffers (off-policy ``--resume``: SAC, TD3, TQC) are written as ``.npz``
-of their arrays (:func:`replay_buffer_bytes`) and read with
-``allow_pickle=False``; SB3's own pickled ``.pkl`` buffers need ``trust_pickle``.
+Replay buffers (off-policy ``--resume``: SAC, TD3, TQC, HER's included) are
+written as ``.npz`` of their arrays and read with ``allow_pickle=False``
+(:mod:`agents.replay_buffers`, re-exported here); SB3's own pickled ``.pkl``
+buffers need ``trust_pickle``.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from .algorithms import ALGORITHM_NAMES, ALGORITHMS, SB3, algorithm, algorithm_class, algorithm_of_policy_module
+from .replay_buffers import HER_BUFFER_CLASS, load_replay_buffer_npz, replay_buffer_bytes
 
 MAX_ARCHIVE_BYTES = 1 << 30  # uncompressed size of a model zip: our largest (SAC 256×256) is under 4 MB
 MAX_DATA_BYTES = 16 << 20  # the zip's ``data`` JSON (a few kB, most of it the pickles' readable copies)
@@ -72,9 +74,10 @@ SIZED_POLICY_KWARGS = {
 }
 # Serialized fields set to None: SB3 recreates them (a reset of the env, fresh deques, the default buffer class).
 RECREATED_FIELDS = ("_last_obs", "_last_episode_starts", "_last_original_obs", "ep_info_buffer", "ep_success_buffer")
-DEFAULT_BUFFER_CLASSES = {"rollout_buffer_class": "RolloutBuffer", "replay_buffer_class": "ReplayBuffer"}
-REPLAY_FIELDS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
-NPY_HEADER_SLACK = 4096  # bytes of .npy header beyond the array data
+DEFAULT_BUFFER_CLASSES = {
+    "rollout_buffer_class": ("RolloutBuffer", "DictRolloutBuffer"),
+    "replay_buffer_class": ("ReplayBuffer", "DictReplayBuffer"),
+}
 _SCHEDULE_NUMBER = r"([-+0-9.eE]+|inf|nan)"
 
 
@@ -328,11 +331,14 @@ def replacements(
             out[key] = None
         elif key in DEFAULT_BUFFER_CLASSES:
             readable = _readable(data, key)
-            if _class_name(readable) != DEFAULT_BUFFER_CLASSES[key] or readable.get("__module__") != (
-                "stable_baselines3.common.buffers"
-            ):
+            name, module = _class_name(readable), readable.get("__module__")
+            if (name, module) == HER_BUFFER_CLASS and key == "replay_buffer_class":
+                # An evaluation (no training objects) never samples: SB3's plain DictReplayBuffer stands in,
+                # without HER's kwargs (HerReplayBuffer needs the training env).
+                out["replay_buffer_kwargs"] = {}
+            elif name not in DEFAULT_BUFFER_CLASSES[key] or module != "stable_baselines3.common.buffers":
                 refused.append(key)
-            out[key] = None  # SB3 picks its default buffer for a Box observation space
+            out[key] = None  # SB3 picks its default buffer for the observation space (Box or Dict)
         elif key in ("learning_rate", "clip_range", "clip_range_vf"):
             out[key] = _schedule(data, key)
         elif key == "lr_schedule":
@@ -398,63 +404,16 @@ def load_sb3_model(
 
 
 # --------------------------------------------------------------------------- replay buffers
-def replay_buffer_bytes(buffer: Any) -> bytes:
-    """The filled part of an SB3 ``ReplayBuffer`` as ``.npz`` bytes (arrays, ``pos``, ``full``)."""
-    filled = buffer.buffer_size if buffer.full else buffer.pos
-    arrays = {
-        name: np.ascontiguousarray(getattr(buffer, name)[:filled])
-        for name in REPLAY_FIELDS
-        if getattr(buffer, name, None) is not None
-    }
-    out = io.BytesIO()
-    np.savez(out, pos=np.int64(buffer.pos), full=np.bool_(buffer.full), **arrays)
-    return out.getvalue()
-
-
 def load_replay_buffer(model: Any, path: str | os.PathLike, trust_pickle: bool = False) -> None:
-    """Fill ``model.replay_buffer`` from :func:`replay_buffer_bytes`' file (or, trusted, SB3's pickle)."""
-    from stable_baselines3.common.buffers import ReplayBuffer
-
-    path = Path(path)
-    if path.suffix == ".pkl":
+    """Fill ``model.replay_buffer`` from :func:`replay_buffer_bytes`' ``.npz`` (or, trusted, SB3's pickle)."""
+    if Path(path).suffix == ".pkl":
         if not trust_pickle:
             raise PickleRefusedError(
                 f"replay buffer {str(path)!r} is a pickle, which can run code; refused, {TRUST_HINT}"
             )
         model.load_replay_buffer(str(path))
         return
-    buffer = model.replay_buffer
-    if type(buffer) is not ReplayBuffer:
-        raise ValueError(f"replay buffer {str(path)!r}: only SB3's plain ReplayBuffer is supported")
-    where = f"replay buffer {str(path)!r}"
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            pos, full = int(archive["pos"]), bool(archive["full"])
-            filled = buffer.buffer_size if full else pos
-            if not 0 <= pos <= buffer.buffer_size:
-                raise ValueError(f"{where}: position {pos} outside [0, {buffer.buffer_size}]")
-            arrays = {}
-            for name in REPLAY_FIELDS:
-                target = getattr(buffer, name, None)
-                if target is None:
-                    continue
-                limit = target.dtype.itemsize * int(np.prod(target.shape[1:])) * filled + NPY_HEADER_SLACK
-                if archive.zip.getinfo(f"{name}.npy").file_size > limit:
-                    raise ValueError(f"{where}: {name!r} is larger than the buffer")
-                array = archive[name]
-                if array.dtype != target.dtype or array.shape != (filled, *target.shape[1:]):
-                    raise ValueError(
-                        f"{where}: {name!r} is {array.dtype}{array.shape}, expected {target.dtype}"
-                        f"{(filled, *target.shape[1:])}"
-                    )
-                arrays[name] = array
-    except KeyError as exc:
-        raise ValueError(f"{where} lacks {exc}") from None
-    except (OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise ValueError(f"{where} is damaged ({exc})") from None
-    for name, array in arrays.items():
-        getattr(buffer, name)[:filled] = array
-    buffer.pos, buffer.full = pos, full
+    load_replay_buffer_npz(model, path)
 
 
 __all__ = [

@@ -62,9 +62,21 @@ def read_sidecar(model_path: str | Path) -> dict[str, Any]:
     return meta
 
 
+def _check_dict_frame_stack(space: Any, frame_stack: int) -> bool:
+    """Whether ``space`` is a ``Dict`` (the goal observation); ``ValueError`` if one is to be stacked."""
+    if not isinstance(space, gym.spaces.Dict):
+        return False
+    if frame_stack != 1:
+        raise ValueError(
+            f"policy: the env's observation is a Dict (obs_mode 'goal'), which models take unstacked: "
+            f"'frame_stack' must be 1, got {frame_stack}"
+        )
+    return True
+
+
 def stacked_observation_space(space: gym.spaces.Box, frame_stack: int) -> gym.spaces.Box:
     """``space`` as ``VecFrameStack(n_stack=frame_stack)`` presents it (``space`` itself for 1)."""
-    if frame_stack == 1:
+    if _check_dict_frame_stack(space, frame_stack) or frame_stack == 1:
         return space
     from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
 
@@ -80,6 +92,10 @@ def _stored_size(data: dict[str, Any]) -> int | None:
 
 
 def _check_frame_stack(data: dict[str, Any], env: gym.Env, frame_stack: int) -> None:
+    if _check_dict_frame_stack(env.observation_space, frame_stack):
+        if _stored_size(data) is not None:
+            raise ValueError("policy: the model reads one observation array, the env gives a Dict (obs_mode 'goal')")
+        return
     obs_size = int(np.prod(env.observation_space.shape))
     stored, expected = _stored_size(data), obs_size * frame_stack
     if stored is not None and stored != expected:
@@ -212,9 +228,21 @@ def load_sb3_policy(model_path: str | Path, env: gym.Env | None = None, trust_pi
 
 def check_spaces(policy: Any, env: gym.Env) -> None:
     """``ValueError`` unless ``policy``'s model fits ``env`` (observation size × frame_stack, action shape)."""
-    obs_size = int(np.prod(env.observation_space.shape))
-    expected = obs_size * policy.frame_stack
-    if policy.input_size is not None and policy.input_size != expected:
+    space = getattr(policy.model, "observation_space", None)
+    if isinstance(env.observation_space, gym.spaces.Dict) or isinstance(space, gym.spaces.Dict):
+        if not (isinstance(env.observation_space, gym.spaces.Dict) and isinstance(space, gym.spaces.Dict)):
+            raise ValueError(
+                "policy: one of the model and the env reads a Dict observation (obs_mode 'goal'), the other does not"
+            )
+        mine = {k: tuple(v.shape) for k, v in space.spaces.items()}
+        theirs = {k: tuple(v.shape) for k, v in env.observation_space.spaces.items()}
+        if mine != theirs:
+            raise ValueError(f"policy: the model's observation {mine} is not the env's {theirs}")
+        expected = None
+    else:
+        obs_size = int(np.prod(env.observation_space.shape))
+        expected = obs_size * policy.frame_stack
+    if expected is not None and policy.input_size is not None and policy.input_size != expected:
         hint = ""
         if policy.input_size % obs_size == 0:
             hint = f" (a stack of {policy.input_size // obs_size} frames? set 'frame_stack' in the sidecar JSON)"

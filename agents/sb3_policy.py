@@ -9,6 +9,7 @@ as the scripted experts.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,9 @@ class SB3Policy:
 
     When both are used the order follows the statistics' size: stats of one
     frame mean normalize-then-stack (rl-zoo's order), stats of k frames mean
-    stack-then-normalize.
+    stack-then-normalize.  A ``Dict`` observation (``obs_mode="goal"``, a
+    ``MultiInputPolicy`` model) is passed through as float32 arrays: such
+    models use neither.
     """
 
     def __init__(
@@ -84,8 +87,27 @@ class SB3Policy:
         out = (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
         return np.clip(out, -self.clip_obs, self.clip_obs).astype(np.float32)
 
-    def prepare(self, observation: np.ndarray, episode_start: np.ndarray | None = None) -> np.ndarray:
-        """The model input for raw ``observation`` (shape (d,) or (n, d)), updating the frame stack."""
+    def _prepare_dict(self, observation: Mapping[str, Any]) -> dict[str, np.ndarray]:
+        """A ``Dict`` observation (``obs_mode="goal"``) as the model's input: its arrays as float32, as they are.
+
+        A goal-conditioned model is trained on one frame without VecNormalize
+        (HER's hyper-parameters require both), so there is nothing to redo.
+        """
+        if self.frame_stack != 1 or self.normalized:
+            raise ValueError(
+                "a Dict observation is passed to the model as it is: frame_stack must be 1 and no VecNormalize "
+                f"statistics given (got frame_stack {self.frame_stack}, normalized {self.normalized})"
+            )
+        space = getattr(self.model, "observation_space", None)
+        expected = getattr(space, "spaces", None)
+        if expected is not None and set(expected) != set(observation):
+            raise ValueError(f"the model expects the observation keys {sorted(expected)}, got {sorted(observation)}")
+        return {key: np.asarray(value, dtype=np.float32) for key, value in observation.items()}
+
+    def prepare(self, observation: Any, episode_start: np.ndarray | None = None) -> Any:
+        """The model input for raw ``observation`` (shape (d,) or (n, d), or a Dict), updating the frame stack."""
+        if isinstance(observation, Mapping):
+            return self._prepare_dict(observation)
         obs = np.asarray(observation, dtype=np.float32)
         if obs.ndim not in (1, 2):
             raise ValueError(f"observation must have shape (d,) or (n, d), got {obs.shape}")
@@ -126,7 +148,7 @@ class SB3Policy:
 
     def predict(
         self,
-        observation: np.ndarray,
+        observation: Any,
         state: Any = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,

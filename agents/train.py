@@ -25,7 +25,12 @@ rl_zoo3's names, from :mod:`agents.algorithms`: ``ppo``, ``sac``, ``td3``
 critics; its replay buffer is checkpointed like SAC's) and ``ppo_lstm``
 (RecurrentPPO, ``MlpLstmPolicy``: the evaluator carries its LSTM state
 through an episode and resets it at each episode start).  Behaviour cloning
-(``--bc-demos``) knows the actors of PPO, SAC and TD3 only.
+(``--bc-demos``) knows the actors of PPO, SAC and TD3 only.  SAC and TQC
+also learn the goal observation (``--env-kwargs '{"obs_mode": "goal"}'``, a
+``Dict``) with ``agents/hyperparams/her.yml``: ``MultiInputPolicy`` and
+rl_zoo3's ``replay_buffer_class: HerReplayBuffer`` (its buffer, episode
+bookkeeping included, is checkpointed as arrays), one frame, no
+``VecNormalize`` (:func:`check_observation_settings`).
 
 Environments
 ------------
@@ -117,6 +122,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+
 from spacecapture_env.io import atomic_write_text
 
 from .algorithms import ALGORITHMS, BEHAVIOUR_CLONING
@@ -176,6 +183,37 @@ def check_bc_options(epochs: Any, batch_size: Any, lr: Any) -> dict[str, Any]:
     return {"epochs": int(epochs), "batch_size": int(batch_size), "lr": float(lr)}
 
 
+def check_observation_settings(
+    params: Mapping[str, Any], dict_obs: bool, has_goal_reward: bool, env_kwargs: Mapping[str, Any] | None
+) -> None:
+    """``ValueError`` unless the policy fits the env's observation: ``MultiInputPolicy`` exactly for a Dict one.
+
+    A Dict observation (``obs_mode="goal"``) is used unstacked and
+    unnormalized; ``HerReplayBuffer`` needs it and the env's ``compute_reward``.
+    """
+    mode = (env_kwargs or {}).get("obs_mode", "sensors")
+    multi = params.get("policy") == "MultiInputPolicy"
+    if dict_obs and not multi:
+        raise ValueError(
+            f"obs_mode {mode!r} gives a Dict observation: set 'policy: MultiInputPolicy' (SAC or TQC; "
+            "agents/hyperparams/her.yml)"
+        )
+    if multi and not dict_obs:
+        raise ValueError(
+            f"'policy' MultiInputPolicy reads a Dict observation; obs_mode {mode!r} gives an array: "
+            '--env-kwargs \'{"obs_mode": "goal"}\' or policy MlpPolicy'
+        )
+    if dict_obs and params.get("frame_stack", 1) != 1:
+        raise ValueError(f"'frame_stack' must be 1 for the Dict observation of obs_mode {mode!r}")
+    if dict_obs and params.get("normalize", False) is not False:
+        raise ValueError(
+            f"'normalize' must be false for the Dict observation of obs_mode {mode!r} (the run's statistics files "
+            "and the evaluator's adapter hold one observation array)"
+        )
+    if params.get("replay_buffer_class") == "HerReplayBuffer" and not has_goal_reward:
+        raise ValueError("'replay_buffer_class' HerReplayBuffer needs an env with compute_reward (obs_mode 'goal')")
+
+
 @dataclasses.dataclass
 class TrainOptions:
     """Everything ``spacecapture train`` needs to start a run (the CLI's arguments, resolved)."""
@@ -216,7 +254,12 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
     if options.timesteps is not None and (not _is_int(options.timesteps) or options.timesteps < 1):
         raise ValueError(f"--timesteps must be an int ≥ 1, got {options.timesteps!r}")
     validate_arguments(options.env_id, "zero", 1, 0, options.env_kwargs)
-    make_env(options.env_id, options.env_kwargs).close()  # bad env kwargs fail now, not in a worker
+    probe = make_env(options.env_id, options.env_kwargs)  # bad env kwargs fail now, not in a worker
+    try:
+        dict_obs = isinstance(probe.observation_space, gym.spaces.Dict)
+        has_goal_reward = callable(getattr(probe.unwrapped, "compute_reward", None))
+    finally:
+        probe.close()
     path = Path(options.hyperparams) if options.hyperparams else default_hyperparams_path(options.algo)
     params = load_hyperparams(path, options.algo, options.env_id)
     overrides = parse_overrides(options.overrides)
@@ -224,6 +267,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         overrides["n_envs"] = options.n_envs
     params = apply_overrides(params, overrides, options.algo)
     resolved = {**run_defaults(options.algo), **params}
+    check_observation_settings(resolved, dict_obs, has_goal_reward, options.env_kwargs)
     timesteps = options.timesteps if options.timesteps is not None else resolved.get("n_timesteps")
     if timesteps is None:
         raise ValueError(f"--timesteps is required: {path.name} sets no n_timesteps for {options.env_id}")

@@ -363,7 +363,15 @@ def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, 
 def _training_objects(hp: Mapping[str, Any], algo: str, action_dim: int) -> dict[str, Any]:
     """The run's own SB3 objects that a checkpoint stores pickled (rebuilt here, never unpickled)."""
     kwargs = model_kwargs(hp, algo, action_dim)
-    keys = ("learning_rate", "clip_range", "clip_range_vf", "train_freq", "action_noise")
+    keys = (
+        "learning_rate",
+        "clip_range",
+        "clip_range_vf",
+        "train_freq",
+        "action_noise",
+        "replay_buffer_class",
+        "replay_buffer_kwargs",
+    )
     return {key: kwargs[key] for key in keys if key in kwargs}
 
 

@@ -554,7 +554,7 @@ def test_the_evaluator_carries_the_lstm_state_through_an_episode_and_resets_it(r
         ("tqc", {"policy_kwargs": {"n_quantiles": 0}}, r"'policy_kwargs.n_quantiles' must be an int in \[1, 4096\]"),
         ("tqc", {"policy_kwargs": {"n_critics": 100}}, r"'policy_kwargs.n_critics' must be an int in \[1, 16\]"),
         ("tqc", {"noise_std": 0.1}, "unknown key 'noise_std'"),
-        ("tqc", {"policy": "MlpLstmPolicy"}, r"'policy' must be one of \['MlpPolicy'\]"),
+        ("tqc", {"policy": "MlpLstmPolicy"}, r"'policy' must be one of \['MlpPolicy', 'MultiInputPolicy'\]"),
         ("ppo_lstm", {"policy": "MlpPolicy"}, r"'policy' must be one of \['MlpLstmPolicy'\]"),
         ("ppo_lstm", {"policy_kwargs": {"lstm_hidden_size": 10**6}},
          r"'policy_kwargs.lstm_hidden_size' must be an int in \[1, 4096\]"),
