@@ -41,7 +41,7 @@ def _import_rliable() -> tuple[Any, Any]:
         from rliable import library, metrics
     except ImportError as exc:
         raise ImportError(
-            "robust aggregates need rliable: install the train extra from the checkout, pip install -e \".[train]\""
+            'robust aggregates need rliable: install the train extra from the checkout, pip install -e ".[train]"'
         ) from exc
     return library, metrics
 

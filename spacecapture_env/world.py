@@ -70,6 +70,8 @@ def stop_brake_times(params: RobotParams, limits: ActuatorLimits) -> tuple[float
         SOFT_STOP_BRAKE_MARGIN * limits.joint_rate_max[i] * float(inertia[i]) / limits.joint_torque_max[i]
         for i in range(2)
     )
+
+
 ROBOT_GROUP = 1  # shapes in one group never collide with each other (no self-collision)
 COLLISION_TYPE_ROBOT = 1
 COLLISION_TYPE_GRIPPER = 2

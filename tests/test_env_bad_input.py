@@ -292,8 +292,20 @@ HUGE = 10**400  # beyond the float range
         (np.array(0.5), ValueError, r"shape \(\)"),
         ([[0.1, 0.2, 0.3]], ValueError, r"shape \(1, 3\)"),
     ],
-    ids=["huge-int", "complex", "str-array", "str-list", "datetime", "bool", "object", "none-entry", "none",
-         "ragged", "0-d", "nested"],
+    ids=[
+        "huge-int",
+        "complex",
+        "str-array",
+        "str-list",
+        "datetime",
+        "bool",
+        "object",
+        "none-entry",
+        "none",
+        "ragged",
+        "0-d",
+        "nested",
+    ],
 )
 def test_non_real_action_raises_naming_the_expected_type(env, action, error, mentions):
     with pytest.raises(error, match=mentions) as err:
@@ -407,8 +419,20 @@ def test_render_size_range_is_accepted_at_both_ends():
         (lambda s: s["target"].update(turn_rate_deg_s="0"), TypeError, "turn_rate_deg_s must be a real number"),
         (lambda s: s["target"].update(accel_std_m_s2=np.nan), ValueError, "accel_std_m_s2 must be finite"),
     ],
-    ids=["huge-attitude", "str-attitude", "list-attitude", "scalar-joints", "str-joints", "none-rate",
-         "target-list", "kind-none", "kind-array", "velocity-2d", "str-turn", "nan-accel"],
+    ids=[
+        "huge-attitude",
+        "str-attitude",
+        "list-attitude",
+        "scalar-joints",
+        "str-joints",
+        "none-rate",
+        "target-list",
+        "kind-none",
+        "kind-array",
+        "velocity-2d",
+        "str-turn",
+        "nan-accel",
+    ],
 )
 def test_bad_scenario_value_type_names_the_key(env, paper_scenario, edit, error, mentions):
     edit(paper_scenario)

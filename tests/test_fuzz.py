@@ -52,8 +52,19 @@ def _raise(exc):
         (lambda: [np.zeros(2), math.nan], False, fuzz.VIOLATION),
         (lambda: [np.zeros(2), {"info": {"x": np.array([np.nan])}}], False, fuzz.VIOLATION),
     ],
-    ids=["names-field", "names-other-field", "numpy-message", "overflow", "index", "runtime", "finite",
-         "accepted-bad", "inf-obs", "nan-reward", "nan-info"],
+    ids=[
+        "names-field",
+        "names-other-field",
+        "numpy-message",
+        "overflow",
+        "index",
+        "runtime",
+        "finite",
+        "accepted-bad",
+        "inf-obs",
+        "nan-reward",
+        "nan-info",
+    ],
 )
 def test_the_judge_flags_each_kind_of_violation(call, must_fail, expected):
     outcome, _ = fuzz.judge(call, ("wheel_torque_max",), must_fail)
