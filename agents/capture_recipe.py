@@ -52,7 +52,7 @@ import spacecapture_env
 from spacecapture_env.curriculum import CurriculumSchedule, ToleranceCurriculum
 from spacecapture_env.io import atomic_write_bytes, atomic_write_text
 
-from .residual import DEFAULT_SCALE, RESIDUAL_EXPERTS, SCALE_RANGE, check_residual_settings
+from .residual import DEFAULT_SCALE, RESIDUAL_EXPERTS, SCALE_RANGE, ExpertResidualEnv, check_residual_settings
 
 PPO_KWARGS: dict[str, Any] = {
     "n_steps": 256,  # × 8 envs = 2048 samples per update ≈ 3.4 Paper episodes at 5 Hz
@@ -80,11 +80,7 @@ SELECTION_CSV_FIELDS = ("timesteps", "strict_successes", "episodes", "mean_close
 def learner_env(env_id: str, residual: dict[str, Any] | None) -> gym.Env:
     """The env the agent acts in: the learner's id, as a correction on the expert when ``residual`` is given."""
     env = gym.make(env_id)
-    if residual is None:
-        return env
-    from agents.residual import ExpertResidualEnv
-
-    return ExpertResidualEnv(env, residual["expert"], residual["scale"])
+    return env if residual is None else ExpertResidualEnv(env, residual["expert"], residual["scale"])
 
 
 def training_envs(

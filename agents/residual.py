@@ -171,11 +171,16 @@ class ResidualPolicy:
         return action.reshape(np.shape(observation)[:-1] + action.shape), state
 
 
-def wrap_residual(learned: Any, settings: Any, env: gym.Env) -> ResidualPolicy:
-    """The loader's step for a sidecar's ``"residual"`` entry: ``learned`` on a fresh expert built for ``env``."""
+def read_residual_settings(settings: Any) -> tuple[str, float]:
+    """(expert, scale) from a model sidecar's ``"residual"`` entry, validated (``ValueError``/``TypeError``)."""
     if not isinstance(settings, Mapping) or set(settings) - {"expert", "scale"}:
         raise ValueError(f"policy: sidecar 'residual' must be an object with 'expert' and 'scale', got {settings!r}")
-    expert_name, scale = check_residual_settings(settings.get("expert"), settings.get("scale", DEFAULT_SCALE))
+    return check_residual_settings(settings.get("expert"), settings.get("scale", DEFAULT_SCALE))
+
+
+def wrap_residual(learned: Any, settings: tuple[str, float], env: gym.Env) -> ResidualPolicy:
+    """The loader's step for a residual model: ``learned`` on a fresh expert built for ``env``."""
+    expert_name, scale = settings
     return ResidualPolicy(learned, _make_expert(expert_name, env), expert_name, scale)
 
 
@@ -186,6 +191,7 @@ __all__ = [
     "ExpertResidualEnv",
     "ResidualPolicy",
     "check_residual_settings",
+    "read_residual_settings",
     "residual_action",
     "residual_observation",
     "residual_observation_space",

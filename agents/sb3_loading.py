@@ -28,6 +28,7 @@ import numpy as np
 
 from .algorithms import ALGORITHM_NAMES, TRY_ORDER
 from .normalization import read_normalization, read_pickled_normalization, stats_paths
+from .residual import read_residual_settings, residual_observation_space, wrap_residual
 from .safe_load import PickleRefusedError, guess_algo, load_sb3_model, read_model_data, sb3_classes
 
 SB3_ALGORITHMS = ALGORITHM_NAMES  # agents.algorithms: Stable-Baselines3's and sb3-contrib's TQC, RecurrentPPO
@@ -91,12 +92,12 @@ def _stored_size(data: dict[str, Any]) -> int | None:
     return None
 
 
-def _check_frame_stack(data: dict[str, Any], env: gym.Env, frame_stack: int) -> None:
-    if _check_dict_frame_stack(env.observation_space, frame_stack):
+def _check_frame_stack(data: dict[str, Any], observation_space: gym.Space, frame_stack: int) -> None:
+    if _check_dict_frame_stack(observation_space, frame_stack):
         if _stored_size(data) is not None:
             raise ValueError("policy: the model reads one observation array, the env gives a Dict (obs_mode 'goal')")
         return
-    obs_size = int(np.prod(env.observation_space.shape))
+    obs_size = int(np.prod(observation_space.shape))
     stored, expected = _stored_size(data), obs_size * frame_stack
     if stored is not None and stored != expected:
         hint = ""
@@ -119,16 +120,6 @@ def _spaces_env(meta: dict[str, Any]) -> gym.Env:
         return make_env(env_id, kwargs)
     except ValueError:
         return make_env(env_id)
-
-
-def _residual_spaces_env(env: gym.Env, settings: Any) -> gym.Env:
-    """``env`` as the residual learner saw it (observation ⊕ expert action), for the model's spaces."""
-    from .residual import ExpertResidualEnv, check_residual_settings
-
-    if not isinstance(settings, dict):
-        raise ValueError(f"policy: sidecar 'residual' must be an object with 'expert' and 'scale', got {settings!r}")
-    expert, scale = check_residual_settings(settings.get("expert"), settings.get("scale"))
-    return ExpertResidualEnv(env, expert, scale)
 
 
 def _normalization(path: Path, meta: dict[str, Any], trust_pickle: bool) -> dict[str, Any]:
@@ -180,12 +171,13 @@ def load_sb3_policy(model_path: str | Path, env: gym.Env | None = None, trust_pi
     data = read_model_data(path)
     stats = _normalization(path, meta, trust_pickle)
     spaces_env = env if env is not None else _spaces_env(meta)
-    residual = meta.get("residual")
+    residual = None if meta.get("residual") is None else read_residual_settings(meta["residual"])
     try:
-        # A residual model's input is the env's observation followed by the expert's action.
-        model_env = spaces_env if residual is None else _residual_spaces_env(spaces_env, residual)
-        _check_frame_stack(data, model_env, int(frame_stack))
-        obs_space = stacked_observation_space(model_env.observation_space, int(frame_stack))
+        model_space = spaces_env.observation_space
+        if residual is not None:  # a residual model's input: the env's observation, then the expert's action
+            model_space = residual_observation_space(model_space, spaces_env.action_space)
+        _check_frame_stack(data, model_space, int(frame_stack))
+        obs_space = stacked_observation_space(model_space, int(frame_stack))
         act_space = spaces_env.action_space
         policy_env = None if residual is None else spaces_env.unwrapped
     finally:
@@ -218,8 +210,6 @@ def load_sb3_policy(model_path: str | Path, env: gym.Env | None = None, trust_pi
         raise ValueError(f"policy: {str(path)!r} loads with none of {order}: " + "; ".join(errors))
     policy = SB3Policy(model, str(algo), frame_stack=int(frame_stack), source=str(path), **stats)
     if residual is not None:
-        from .residual import wrap_residual
-
         policy = wrap_residual(policy, residual, policy_env)
     if env is not None:
         check_spaces(policy, env)
