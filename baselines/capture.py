@@ -33,6 +33,8 @@ JOINT_TIME_CONSTANT_S = 0.5  # joint rate loops: k_d = (joint inertia)/0.5 s
 BASE_TIME_CONSTANT_S = 2.0  # base rate loop: k_d0 = (locked base inertia)/2 s
 JOINT_KP = 5.0  # N·m/rad, eq 53's k_p: small, the loop is rate-driven (Θd is one period ahead)
 BASE_KP = 2.0  # N·m/rad, eq 53's k_p0
+APPROACH_SWITCH_RAD = math.radians(10.0)  # arrive_early hands the arm over to eq 36 this close to Θ_bst
+EARLY_TURN_TIME_S = 5.0  # arrive_early: the base closes its attitude error with this time constant (not t_left)
 MOTION_TIME_MARGIN = 1.5  # a chord point is feasible if the target reaches it after 1.5× the arm's travel time
 NO_POINT_T_LEFT_S = 10.0 * planning.T_LEFT_FLOOR_S  # eq 39's t_left while no capture point is feasible yet
 HORIZON_S = 300.0  # how far ahead the predicted line is classified
@@ -74,6 +76,8 @@ class CapturePolicy(Policy):
     arm_momentum_slew = True  # H_Θ·Θ̇d changes no faster than the wheel's torque can absorb
     arm_torque_cut = True  # the arm's torques cut to what the wheel can cancel
     rate_lead = True  # rate mode: ω0d led by the lag of the env's base-rate loop
+    tip_first = False  # drop capture points the target reaches past the wrist (cpc's switch)
+    arrive_early = False  # far from Θ_bst: joints straight at the rate limit, base on a short time constant
 
     def __init__(self, knowledge: RobotKnowledge) -> None:
         super().__init__(knowledge)
@@ -178,7 +182,8 @@ class CapturePolicy(Policy):
             self._set_plan(goal, config, point, dexterity, t_left, feasible)
         rel = p - r.end_effector
         v_ed = planning.end_effector_velocity(rel, v, t_left, gain)
-        omega0_d = planning.base_rate(goal, r.base_attitude, t_left, gain) if goal is not None else 0.0
+        turn_time = min(t_left, EARLY_TURN_TIME_S) if self.arrive_early else t_left
+        omega0_d = planning.base_rate(goal, r.base_attitude, turn_time, gain) if goal is not None else 0.0
         self._attitude_error = None if goal is None else wrap_angle(goal - r.base_attitude)
         if self.base_rate_limit:
             omega0_d = self.limit_base_rate(omega0_d, mass[0, 0], h_theta)
@@ -190,6 +195,11 @@ class CapturePolicy(Policy):
             # (its inverse kinematics wraps through ±180°): move in joint space toward Θ_bst instead —
             # the straight joint path between two in-limit configurations stays within the limits.
             rates = gain * (config - r.joint_angles) / t_left
+        if self.arrive_early and not self.terminal:
+            error = config - r.joint_angles  # unwrapped: the straight joint path stays inside ±170°
+            largest = float(np.max(np.abs(error)))
+            if largest > APPROACH_SWITCH_RAD:
+                rates = gain * self.rate_max * error / largest  # both joints arrive together, as soon as they can
         rates = planning.limit_joint_rates(rates, self.rate_max, h_theta, self.momentum_max)  # eqs 47–51
         if self.arm_momentum_slew:
             rates = self.limit_arm_momentum_change(rates, h_theta)

@@ -11,7 +11,7 @@
   silent and a choice cannot be avoided, it takes the plainest one: eq 35's
   t_left has a floor (it divides), the arm stays on its current elbow branch,
   and while no chord point is feasible the base turns and the arm waits.
-* ``"cpc"`` — the same with every addition of :data:`ADDITIONS` at its default.
+* ``"cpc"`` — the same with every addition of :data:`ADDITIONS` on (each can be switched off).
 
 Each addition is a keyword of ``make_policy`` (``make_policy("cpc", env,
 avoid_arm_in_path=False)``; ``make_policy("cpc-paper", env, terminal_tracking=True)``).
@@ -33,6 +33,10 @@ from .capture import MOTION_TIME_MARGIN, NO_POINT_T_LEFT_S, WARMUP_STEPS, Captur
 from .robot_model import Reading, RobotKnowledge
 
 ARM_CLEARANCE_MARGIN_M = 0.05  # beyond target radius + link radius
+# tip_first: the wrist's margin beyond contact.  On the paper's case Θ_bst's wrist passes 0.12–0.13 m from the
+# path's last stretch (captured 20/20); on Case A episodes that end with the target sliding along link 2 it
+# passes 0.072–0.087 m (contact at 0.09): 0.02 m keeps the one and drops the others.
+TIP_FIRST_MARGIN_M = 0.02
 PATH_SAMPLE_M = 0.05  # spacing of the incoming-path samples tested against the arm
 EVADE_GRID_RAD = np.radians(15.0)  # joint grid searched for the configuration farthest from the path
 EVADE_TIME_S = 10.0  # the arm heads for that configuration with this time constant (joint rates then limited)
@@ -46,8 +50,12 @@ ADDITIONS: dict[str, str] = {
     "tie_to_previous_plan": "equally dexterous chord points (D depends on θ2 alone) tie toward the previous Θ_bst",
     "reach_in_time": "chord points the arm cannot reach before the target does (travel time × 1.5) are dropped",
     "avoid_arm_in_path": "chord points whose arm lies across the target's incoming path are dropped",
+    "tip_first": "chord points whose last stretch of path (within clearance + gripper length) passes the wrist, "
+    "so the target would meet link 2 before the gripper, are dropped",
     "collision_aware": "capture points the target reaches only after touching the base or the moving arm are "
     "dropped; with none left the arm moves out of the path (plan.mode 'evade')",
+    "arrive_early": "while Θ is far from Θ_bst, move straight in joint space at the joint-rate limit, and turn the "
+    "base within a few seconds' time constant: arrive early and wait, instead of eqs 36/39's timed approach",
     "joint_limit_guard": "move in joint space when eq 36's line would drive the arm the long way into a joint limit",
     "terminal_tracking": "at t_left's 2 s floor commit Θ_bst and compensate the base's measured, not planned, rate",
     "base_rate_limit": "ω0d within what the wheel can store, brake to rest at θ0_bst, and slew per step",
@@ -55,7 +63,7 @@ ADDITIONS: dict[str, str] = {
     "arm_torque_cut": "the arm's torques cut to what the wheel can cancel (feed-forward within the wheel's torque)",
     "rate_lead": "rate mode: ω0d led by the env's base-rate loop lag (planned acceleration and the arm's reaction)",
 }
-CPC_DEFAULTS: dict[str, bool] = {**dict.fromkeys(ADDITIONS, True), "collision_aware": False}  # "cpc"
+CPC_DEFAULTS: dict[str, bool] = dict.fromkeys(ADDITIONS, True)  # "cpc": every addition
 PAPER_DEFAULTS: dict[str, bool] = dict.fromkeys(ADDITIONS, False)  # "cpc-paper": none
 
 
@@ -105,6 +113,8 @@ class CPCPolicy(CapturePolicy):
         checks = []
         if self.avoid_arm_in_path:
             checks.append(self.path_clearance_check(p, v, attitude))
+        if self.tip_first:
+            checks.insert(0, self.tip_first_check(p, v, attitude))  # cheap: first
         if self.collision_aware:
             checks.append(self.contact_check(r, p, v, attitude))
         admissible = _all_of(checks)
@@ -141,6 +151,28 @@ class CPCPolicy(CapturePolicy):
             )
 
         return clear_of_path
+
+    def tip_first_check(self, p: np.ndarray, v: np.ndarray, attitude: float) -> Admissible:
+        """``admissible(θ1, θ2, s)``: the wrist stays clear of the path's last stretch before the capture point.
+
+        ``avoid_arm_in_path`` leaves that stretch (clearance + gripper length) to the gripper; but a target
+        coming in from behind the hand passes the wrist there and meets link 2 first.
+        """
+        speed = math.sqrt(float(v @ v))
+        direction = v / speed if speed > 0 else v
+        params = self.knowledge.params
+        contact_m = self.knowledge.target_radius + params.link_radius  # target centre to link axis at contact
+        clearance = contact_m + TIP_FIRST_MARGIN_M
+        reach = contact_m + ARM_CLEARANCE_MARGIN_M + params.gripper_length  # what avoid_arm_in_path leaves out
+
+        def tip_first(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
+            wrist = contact.robot_outline(self.model, params, np.full(len(t1), attitude), t1, t2)[3]
+            along = (wrist - p) @ direction  # m along the path from its predicted start
+            across = (wrist - p) @ np.array([-direction[1], direction[0]])
+            nearest = np.clip(along, np.maximum(s - reach, 0.0), s)
+            return np.hypot(along - nearest, across) > clearance
+
+        return tip_first
 
     def contact_check(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> Admissible:
         """``admissible(θ1, θ2, s)``: the target reaches the capture point before it touches the base or the arm.
@@ -208,16 +240,22 @@ class CPCPolicy(CapturePolicy):
 
 
 def _all_of(checks: list[Admissible]) -> Admissible | None:
-    """One admissibility check that keeps a point only if every one of ``checks`` does (None: no check)."""
+    """One admissibility check that keeps a point only if every one of ``checks`` does (None: no check).
+
+    Later checks see only the points the earlier ones kept (cheap checks first saves the costly ones).
+    """
     if not checks:
         return None
     if len(checks) == 1:
         return checks[0]
 
     def every(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
-        keep = checks[0](t1, t2, s)
+        keep = np.array(checks[0](t1, t2, s), dtype=bool)  # a copy: it is written below
         for check in checks[1:]:
-            keep = keep & check(t1, t2, s)
+            alive = np.flatnonzero(keep)
+            if alive.size == 0:
+                break
+            keep[alive] = check(t1[alive], t2[alive], s[alive])
         return keep
 
     return every

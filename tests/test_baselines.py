@@ -406,7 +406,9 @@ def test_cpc_captures_paper_case(paper_runs):
         assert abs(math.degrees(plan.capture_configuration[1]) - CONFIG_BST_DEG[1]) < 3.0
         # The final base attitude is near θ0_bst too (the base got there).
         assert abs(math.degrees(info["base_attitude"]) - 135.0) < 1.0
-        assert plan.replans == 0
+        # §3.6: the arm yields while the base is out of its bounds.  The early approach (arrive_early) jolts
+        # the base out of them on 17 of seed 0's 1 032 decisions; the timed one never (test_cpc_additions).
+        assert plan.replans < REPLAN_FRACTION_MAX * info["t"] / DT
 
 
 def test_cpc_final_plan_matches_paper_capture_configuration(paper_runs):
@@ -747,10 +749,11 @@ def test_arm_clears_path_rejects_an_arm_lying_across_the_incoming_path():
 
 
 # --- 12. rate mode (issue 9): the base turns at the rate its plan wants ------------------------------------------
+REPLAN_FRACTION_MAX = 0.05  # paper case: the arm yields on fewer than 5 % of the decisions
 RATE_MODE_SEED = 101  # Case C, captured at ≈ 68 s in rate mode
 SLEW_STEP_TOLERANCE = 0.05
 SLEW_STEPS_MIN = 20  # the old code's command never got past one slew step (≈ 6e-4 rad/s)
-RATE_TRACKING_RMS_MAX = 8e-4  # rad/s, base rate vs planned ω0d over the episode
+RATE_TRACKING_RMS_MAX = 1.5e-3  # rad/s, base rate vs planned ω0d over the episode
 
 
 @pytest.fixture(scope="module")
@@ -812,5 +815,6 @@ def test_cpc_rate_mode_base_follows_its_planned_rate(rate_mode_case_c_run):
     run = rate_mode_case_c_run
     measured = np.array([info["base_rate"] for info in run["infos"]])
     error = measured - run["planned"]
-    # Measured on this seed: 0.43 mrad/s with the lead, 1.2 mrad/s commanding ω0d alone.
+    # Measured on this seed: 1.23 mrad/s with the lead, 1.77 mrad/s commanding ω0d alone (with the timed
+    # approach, arrive_early off: 0.43 and 1.17 mrad/s).
     assert np.sqrt(np.mean(error**2)) < RATE_TRACKING_RMS_MAX

@@ -130,7 +130,7 @@ def test_ablation_seeds_are_training_side_and_variants_cover_every_addition():
     labels = [v[0] for v in variants(rate_mode=True)]
     assert labels[:2] == ["cpc-paper", "cpc"] and len(labels) == 2 + len(ADDITIONS)
     assert "cpc −rate_lead" not in [v[0] for v in variants()]  # torque mode: rate_lead cannot act
-    assert "cpc +collision_aware" in labels  # off in cpc: its variant switches it on
+    assert "cpc −collision_aware" in labels  # on in cpc: its variant switches it off
     with pytest.raises(ValueError, match="additions"):
         variants(["nope"])
     assert env_id("A") == "SpaceCapture-CaseA-v1" and env_id("C", "learner") == "SpaceCapture-CaseC-Learn-v1"

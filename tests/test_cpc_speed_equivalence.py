@@ -189,9 +189,15 @@ PINNED = (
 )
 
 
+# cpc's switches when the references were recorded (its defaults then): later additions off, so a change of
+# the defaults does not move the pins — they guard the planner's arithmetic, not its strategy.
+PINNED_CPC_SWITCHES = {"collision_aware": False, "arrive_early": False, "tip_first": False}
+
+
 def _run(pinned: Pinned) -> tuple[np.ndarray, dict, bool, object]:
     env = gym.make(pinned.env)
-    policy = make_policy(pinned.policy, env, **pinned.switches)
+    switches = {**PINNED_CPC_SWITCHES, **pinned.switches} if pinned.policy == "cpc" else pinned.switches
+    policy = make_policy(pinned.policy, env, **switches)
     obs, _ = env.reset(seed=pinned.seed)
     actions, done = [], False
     while not done:
