@@ -52,7 +52,14 @@ import spacecapture_env
 from spacecapture_env.curriculum import CurriculumSchedule, ToleranceCurriculum
 from spacecapture_env.io import atomic_write_bytes, atomic_write_text
 
-from .residual import DEFAULT_SCALE, RESIDUAL_EXPERTS, SCALE_RANGE, ExpertResidualEnv, check_residual_settings
+from .residual import (
+    DEFAULT_SCALE,
+    RESIDUAL_EXPERTS,
+    SCALE_RANGE,
+    ExpertResidualEnv,
+    check_expert_switches,
+    check_residual_settings,
+)
 
 PPO_KWARGS: dict[str, Any] = {
     "n_steps": 256,  # × 8 envs = 2048 samples per update ≈ 3.4 Paper episodes at 5 Hz
@@ -80,7 +87,11 @@ SELECTION_CSV_FIELDS = ("timesteps", "strict_successes", "episodes", "mean_close
 def learner_env(env_id: str, residual: dict[str, Any] | None) -> gym.Env:
     """The env the agent acts in: the learner's id, as a correction on the expert when ``residual`` is given."""
     env = gym.make(env_id)
-    return env if residual is None else ExpertResidualEnv(env, residual["expert"], residual["scale"])
+    return (
+        env
+        if residual is None
+        else ExpertResidualEnv(env, residual["expert"], residual["scale"], residual.get("switches"))
+    )
 
 
 def training_envs(
@@ -228,6 +239,21 @@ def main(argv: list[str] | None = None) -> int:
     return run_recipe(args, parser, command)
 
 
+def expert_switches(expert: str, args: argparse.Namespace) -> dict[str, bool]:
+    """The expert's addition switches for this run: a resumed run's own (its latest sidecar), else the defaults.
+
+    Recorded in every sidecar, so the expert a model was trained on survives later changes of the defaults.
+    """
+    latest = args.run_dir / "latest.json"
+    if args.resume and latest.is_file():
+        saved = json.loads(latest.read_text(encoding="utf-8")).get("residual") or {}
+        if saved.get("switches") is not None:
+            return check_expert_switches(expert, saved["switches"])
+    from baselines import POLICIES
+
+    return dict(POLICIES[expert].defaults)
+
+
 def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, command: list[str]) -> int:
     """Train (or ``--resume``) one recipe run; ``command`` is recorded in the model sidecars."""
     if not 0 <= args.seed < SELECTION_SEED_BASE // SELECTION_SEED_STRIDE:
@@ -240,7 +266,7 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
             expert, scale = check_residual_settings(args.residual_on, args.residual_scale)
         except ValueError as exc:
             parser.error(f"--residual-scale: {exc}")
-        residual = {"expert": expert, "scale": scale}
+        residual = {"expert": expert, "scale": scale, "switches": expert_switches(expert, args)}
 
     import torch
     from stable_baselines3 import PPO

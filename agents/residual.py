@@ -68,10 +68,22 @@ def residual_action(expert_action: np.ndarray, correction: np.ndarray, scale: fl
     return np.clip(combined, -1.0, 1.0).astype(np.float32)
 
 
-def _make_expert(name: str, env: gym.Env) -> Any:
+def _make_expert(name: str, env: gym.Env, switches: Mapping[str, bool] | None = None) -> Any:
     from baselines import make_policy
 
-    return make_policy(name, env)
+    return make_policy(name, env, **dict(switches or {}))
+
+
+def check_expert_switches(name: str, switches: Any) -> dict[str, bool]:
+    """The expert's addition switches (``make_policy`` keywords) validated: ``TypeError`` naming a bad one."""
+    if switches is None:
+        return {}
+    if not isinstance(switches, Mapping):
+        raise TypeError(f"residual switches must be an object of addition → true/false, got {switches!r}")
+    from baselines.cpc import check_additions
+
+    check_additions(name, dict(switches))
+    return {str(k): bool(v) for k, v in switches.items()}
 
 
 def _expert_action(expert: Any, observation: np.ndarray) -> np.ndarray:
@@ -87,14 +99,24 @@ class ExpertResidualEnv(gym.Wrapper):
     the agent acts.
     """
 
-    def __init__(self, env: gym.Env, expert: str = "cpc", scale: float = DEFAULT_SCALE) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        expert: str = "cpc",
+        scale: float = DEFAULT_SCALE,
+        switches: Mapping[str, bool] | None = None,
+    ) -> None:
         super().__init__(env)
         self.expert_name, self.scale = check_residual_settings(expert, scale)
+        switches = check_expert_switches(self.expert_name, switches)
         if not isinstance(env.action_space, gym.spaces.Box):
             raise ValueError("residual learning needs a Box action space")
         self.observation_space = residual_observation_space(env.observation_space, env.action_space)
         self.action_space = gym.spaces.Box(-1.0, 1.0, env.action_space.shape, dtype=np.float32)
-        self.expert = _make_expert(self.expert_name, env)
+        self.expert = _make_expert(self.expert_name, env, switches)
+        # Every switch as this expert has it: a saved model records them, so a later change of the expert's
+        # defaults does not change the expert a model was trained on.
+        self.switches: dict[str, bool] = dict(self.expert.additions)
         self._expert_action = np.zeros(env.action_space.shape, dtype=np.float32)
 
     def reset(self, *, seed: int | None = None, options: Mapping[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -129,6 +151,7 @@ class ResidualPolicy:
         self.learned = learned
         self.expert = expert
         self.expert_name, self.scale = check_residual_settings(expert_name, scale)
+        self.switches: dict[str, bool] = dict(getattr(expert, "additions", {}))
         self.source = getattr(learned, "source", None)
         self.frame_stack = getattr(learned, "frame_stack", 1)
         self.model = getattr(learned, "model", None)
@@ -139,7 +162,8 @@ class ResidualPolicy:
     def describe(self) -> dict[str, Any]:
         """JSON-ready description: the learned part's, plus the expert and scale."""
         described = dict(self.learned.describe()) if hasattr(self.learned, "describe") else {}
-        return {**described, "residual": {"expert": self.expert_name, "scale": self.scale}}
+        residual = {"expert": self.expert_name, "scale": self.scale, "switches": self.switches}
+        return {**described, "residual": residual}
 
     def reset(self) -> None:
         """Start a new episode for the expert and the learned part."""
@@ -171,17 +195,27 @@ class ResidualPolicy:
         return action.reshape(np.shape(observation)[:-1] + action.shape), state
 
 
-def read_residual_settings(settings: Any) -> tuple[str, float]:
-    """(expert, scale) from a model sidecar's ``"residual"`` entry, validated (``ValueError``/``TypeError``)."""
-    if not isinstance(settings, Mapping) or set(settings) - {"expert", "scale"}:
-        raise ValueError(f"policy: sidecar 'residual' must be an object with 'expert' and 'scale', got {settings!r}")
-    return check_residual_settings(settings.get("expert"), settings.get("scale", DEFAULT_SCALE))
+ResidualSettings = tuple[str, float, dict[str, bool]]  # (expert, scale, the expert's switches)
 
 
-def wrap_residual(learned: Any, settings: tuple[str, float], env: gym.Env) -> ResidualPolicy:
+def read_residual_settings(settings: Any) -> ResidualSettings:
+    """(expert, scale, switches) from a model sidecar's ``"residual"`` entry, validated (``ValueError``/``TypeError``).
+
+    ``switches`` pins the expert's additions as they were in training; a sidecar without it (models saved
+    before the key existed) gets the expert's current defaults.
+    """
+    if not isinstance(settings, Mapping) or set(settings) - {"expert", "scale", "switches"}:
+        raise ValueError(
+            f"policy: sidecar 'residual' must be an object with 'expert', 'scale' and 'switches', got {settings!r}"
+        )
+    expert, scale = check_residual_settings(settings.get("expert"), settings.get("scale", DEFAULT_SCALE))
+    return expert, scale, check_expert_switches(expert, settings.get("switches"))
+
+
+def wrap_residual(learned: Any, settings: ResidualSettings, env: gym.Env) -> ResidualPolicy:
     """The loader's step for a residual model: ``learned`` on a fresh expert built for ``env``."""
-    expert_name, scale = settings
-    return ResidualPolicy(learned, _make_expert(expert_name, env), expert_name, scale)
+    expert_name, scale, switches = settings
+    return ResidualPolicy(learned, _make_expert(expert_name, env, switches), expert_name, scale)
 
 
 __all__ = [
@@ -190,6 +224,7 @@ __all__ = [
     "SCALE_RANGE",
     "ExpertResidualEnv",
     "ResidualPolicy",
+    "check_expert_switches",
     "check_residual_settings",
     "read_residual_settings",
     "residual_action",

@@ -9,6 +9,7 @@ import pytest
 
 from agents import capture_recipe
 from agents.cli import main as cli_main
+from baselines.cpc import CPC_DEFAULTS
 
 ENV_ID = "SpaceCapture-Paper-Learn-v1"
 ONE_UPDATE = capture_recipe.N_ENVS * capture_recipe.PPO_KWARGS["n_steps"]  # the smallest run that learns
@@ -36,7 +37,8 @@ def test_run_folder_resume_and_evaluator(tmp_path, residual: bool) -> None:
     assert [int(r["timesteps"]) for r in _rows(run_dir)] == [ONE_UPDATE]
     sidecar = json.loads((run_dir / "best.json").read_text())
     assert sidecar["env_id"] == ENV_ID and sidecar["command"][:2] == ["spacecapture", "recipe"]
-    assert sidecar.get("residual") == ({"expert": "cpc", "scale": 0.3} if residual else None)
+    pinned = {"expert": "cpc", "scale": 0.3, "switches": CPC_DEFAULTS}  # the expert as trained, every switch
+    assert sidecar.get("residual") == (pinned if residual else None)
 
     with pytest.raises(SystemExit) as exc:  # a folder holding a run is never overwritten silently
         cli_main(args)

@@ -14,6 +14,7 @@ from agents.residual import (
     ExpertResidualEnv,
     ResidualPolicy,
     check_residual_settings,
+    read_residual_settings,
     residual_action,
     residual_observation,
 )
@@ -104,13 +105,14 @@ def test_saved_residual_model_loads_as_a_residual_policy(tmp_path) -> None:
         model.policy.action_net.bias.zero_()
     path = tmp_path / "residual.zip"
     model.save(path)
-    sidecar = {"algo": "ppo", "env_id": ENV_ID, "residual": {"expert": "cpc", "scale": 0.2}}
+    residual = {"expert": "cpc", "scale": 0.2, "switches": train_env.switches}
+    sidecar = {"algo": "ppo", "env_id": ENV_ID, "residual": residual}
     (tmp_path / "residual.json").write_text(json.dumps(sidecar))
 
     env = gym.make(ENV_ID, time_limit_s=SHORT_S)
     policy = load_sb3_policy(path, env)
     assert isinstance(policy, ResidualPolicy)
-    assert policy.describe()["residual"] == {"expert": "cpc", "scale": 0.2}
+    assert policy.describe()["residual"] == residual
     reference = _cpc_actions(seed=5)
     policy.reset()
     obs, _ = env.reset(seed=5)
@@ -123,3 +125,19 @@ def test_saved_residual_model_loads_as_a_residual_policy(tmp_path) -> None:
     (tmp_path / "residual.json").write_text(json.dumps({"algo": "ppo", "env_id": ENV_ID}))
     with pytest.raises(ValueError, match="observation size"):  # without the sidecar entry it cannot fit the env
         load_sb3_policy(path, env)
+
+
+def test_the_experts_switches_are_pinned_by_the_sidecar() -> None:
+    """A model keeps the expert it was trained on: the sidecar's switches, not the current defaults."""
+    from baselines.cpc import CPC_DEFAULTS
+
+    flipped = {"collision_aware": not CPC_DEFAULTS["collision_aware"]}
+    env = ExpertResidualEnv(gym.make(ENV_ID, time_limit_s=SHORT_S), "cpc", 0.2, flipped)
+    assert env.switches == {**CPC_DEFAULTS, **flipped} == env.expert.additions
+    expert, scale, switches = read_residual_settings({"expert": "cpc", "scale": 0.2, "switches": flipped})
+    assert (expert, scale, switches) == ("cpc", 0.2, flipped)
+    assert read_residual_settings({"expert": "cpc", "scale": 0.2})[2] == {}  # older sidecars: the defaults
+    with pytest.raises(TypeError, match="no addition 'warp_drive'"):
+        read_residual_settings({"expert": "cpc", "scale": 0.2, "switches": {"warp_drive": True}})
+    with pytest.raises(TypeError, match="switches must be an object"):
+        read_residual_settings({"expert": "cpc", "scale": 0.2, "switches": ["collision_aware"]})
