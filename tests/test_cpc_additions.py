@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import math
 
 import gymnasium as gym
@@ -103,3 +104,15 @@ def test_chained_checks_equal_the_and_of_each_check() -> None:
     assert calls == [int(np.sum(t1 > 0))]
     none_kept = _all_of([lambda a, b, c: np.zeros(len(a), bool), second])
     assert not none_kept(t1, t2, s).any() and calls == [int(np.sum(t1 > 0))]  # the second is not asked at all
+
+
+def test_trace_names_the_part_hit_and_tip_first_avoids_it(capsys: pytest.CaptureFixture[str]) -> None:
+    """Training-side seed 300 059 (Case A): without tip_first the target slides along link 2 into it;
+    with it cpc picks another point and captures.  The trace's last line reads the part from the physics."""
+    from baselines.trace import trace
+
+    assert trace("SpaceCapture-CaseA-v1", 300059, 100.0, {"tip_first": False}) == "collision"
+    lines = capsys.readouterr().out.splitlines()
+    parts = ast.literal_eval(lines[-2].split("parts ")[1])
+    assert parts["link2"] <= 0.0 < parts["link1"]
+    assert trace("SpaceCapture-CaseA-v1", 300059, 100.0, {}) == "captured"
