@@ -1,7 +1,9 @@
 """Training envs and evaluation during training: one job, the envs a run learns on and is scored on.
 
 * :func:`make_training_env` — ``make_vec_env`` of :func:`agents.evaluate.make_env`
-  (``DummyVecEnv`` or ``SubprocVecEnv``) → ``VecFrameStack`` → ``VecNormalize``;
+  (``DummyVecEnv`` or ``SubprocVecEnv``), or the native vector env behind SB3's
+  ``VecEnv`` API (``--vec native``, :mod:`agents.native_vec`) → ``VecFrameStack`` →
+  ``VecNormalize``;
 * the training seed scheme: :func:`check_training_seed` (env seeds below the
   evaluation seeds) and :func:`resume_seed` (the k-th resume's seeds);
 * :func:`evaluate_model` / :func:`eval_row` — the in-memory model scored by the
@@ -23,7 +25,8 @@ from .eval_seeds import EVALUATION_SEED_BASE
 from .hyperparam_checks import is_int as _is_int
 from .run_metadata import _now
 
-VEC_KINDS = ("dummy", "subproc")
+VEC_KINDS = ("dummy", "subproc", "native")
+MONITOR_INFO_KEYWORDS = ("is_success",)  # copied into info["episode"] at each episode's end
 EVAL_LOG_COLUMNS = (
     "timesteps",
     "time",
@@ -73,14 +76,20 @@ def make_training_env(
     check_training_seed(seed, n_envs)
     if vec not in VEC_KINDS:
         raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {vec!r}")
-    factory = functools.partial(make_env, env_id, dict(env_kwargs) if env_kwargs else None)
-    venv = make_vec_env(
-        factory,
-        n_envs=n_envs,
-        seed=seed,
-        vec_env_cls=SubprocVecEnv if vec == "subproc" else DummyVecEnv,
-        monitor_kwargs={"info_keywords": ("is_success",)},
-    )
+    if vec == "native":  # one process, N robots in one physics space; the same episodes as "dummy"
+        from .native_vec import NativeVecEnv, make_native_vector_env
+
+        venv = NativeVecEnv(make_native_vector_env(env_id, env_kwargs, n_envs), info_keywords=MONITOR_INFO_KEYWORDS)
+        venv.seed(seed)  # as make_vec_env: env i's first reset gets seed + i
+    else:
+        factory = functools.partial(make_env, env_id, dict(env_kwargs) if env_kwargs else None)
+        venv = make_vec_env(
+            factory,
+            n_envs=n_envs,
+            seed=seed,
+            vec_env_cls=SubprocVecEnv if vec == "subproc" else DummyVecEnv,
+            monitor_kwargs={"info_keywords": MONITOR_INFO_KEYWORDS},
+        )
     if frame_stack > 1:
         venv = VecFrameStack(venv, n_stack=frame_stack)
     vecnorm = None

@@ -21,6 +21,11 @@ rate commands at 5 Hz, the capture and collision tests at every physics
 sub-step, and the target estimate of the expert's own filter in the
 observation (``obs_mode="estimate"``; pass ``obs_mode="goal"`` for a
 goal-conditioned ``Dict``).  See the env docstring's Learner interface.
+
+Every id also has a native vector env (:mod:`spacecapture_env.vector`):
+``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` steps N
+envs in one call, their robots in one physics space, each env's trajectory the
+single env's for its seed.
 """
 
 from __future__ import annotations
@@ -31,6 +36,8 @@ __version__ = "0.1.0"
 
 DECISION_RATE_HZ = 20.0
 ENTRY_POINT = "spacecapture_env.env:SpaceCaptureEnv"
+# gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point"): N envs stepped together, same kwargs.
+VECTOR_ENTRY_POINT = "spacecapture_env.vector:make_vector_env"
 ENV_IDS = {
     "SpaceCapture-Paper-v1": {"scenario": "paper", "time_limit_s": 120.0},
     "SpaceCapture-CaseA-v1": {"scenario": "A", "time_limit_s": 150.0},
@@ -62,7 +69,7 @@ def _register_all() -> None:
             continue
         # No max_episode_steps: the env truncates itself at its own time_limit_s, the one owner of the
         # episode length (a registered TimeLimit cut gym.make(id, time_limit_s=200) at 120 s).
-        register(id=env_id, entry_point=ENTRY_POINT, kwargs=dict(kwargs))
+        register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT, kwargs=dict(kwargs))
 
 
 _register_all()

@@ -180,7 +180,10 @@ class SpaceCaptureEnv(gym.Env):
     in decisions is ⌈time_limit_s × decision_rate_hz⌉,
     ``agents.time_limit.episode_steps(env)``).  An explicit
     ``max_episode_steps`` passed to ``gym.make`` still adds gymnasium's
-    ``TimeLimit``.
+    ``TimeLimit``.  ``gym.make_vec(id, num_envs=N,
+    vectorization_mode="vector_entry_point")`` takes the same arguments and steps
+    N of these envs in one call, each bit-identical to this one for its seed
+    (``spacecapture_env.vector``).
 
     ## Learner interface
 
