@@ -5,29 +5,54 @@ Two steps, used by ``spacecapture train --bc-demos E``:
 1. :func:`collect_demonstrations` rolls out the ``"cpc"`` expert
    (:func:`baselines.make_policy`) through the evaluator's episode loop
    (:func:`agents.rollout.play_episode`, with an observer that keeps the
-   pairs) for E episodes on the training env id, with
-   training seeds ``seed·1000 + i`` (all below the evaluation seeds,
-   :data:`agents.evaluate.EVALUATION_SEED_BASE`), and records each decision's
-   observation — frame-stacked exactly as SB3's ``VecFrameStack`` stacks it
-   (oldest frame first, zeros before the episode's first frame) — with the
-   expert's action.  The expert itself sees the raw 12-D observation: it has
-   its own Kalman filter.
-2. :func:`pretrain` fits the SB3 model's actor to those actions by supervised
-   learning.  It takes observations already in the model's input space, so
-   the caller normalizes them first (``VecNormalize.normalize_obs``, after
-   fitting the statistics on the demonstrations).
+   pairs) for E episodes on the training env id, with training seeds
+   ``seed·1000 + i`` (:mod:`agents.imitation_seeds`, the scheme's owner: all
+   below the evaluation seeds, and apart from DAgger's), and records each
+   decision's observation — frame-stacked exactly as SB3's ``VecFrameStack``
+   stacks it (oldest frame first, zeros before the episode's first frame) —
+   with the expert's action.  The expert itself sees the raw observation: it
+   has its own Kalman filter.
+2. :func:`fit_actor` fits the normalization statistics on the observations
+   (``VecNormalize``, when the run normalizes) and then :func:`pretrain`
+   fits the SB3 model's actor to the actions by supervised learning.
+   :mod:`agents.dagger` refits with the same two steps on its aggregated data.
 
-Losses, per algorithm:
+Per-dimension action normalization.  The expert's commands differ in scale by
+dimension (torque mode: joint commands ≈ 0.004 of full scale while the wheel
+saturates; rate mode at 5 Hz: base-rate std ≈ 0.04 against 0.16 / 0.27 for the
+joints), and the error of a plain MSE or of a Gaussian likelihood that starts
+with one σ for every dimension is dominated by the largest dimension, so the
+small commands — the arm's, which decide a capture — are hardly fitted.  The
+SB3 policy's output is the env's action itself (the evaluator loads a plain
+SB3 model), so the targets cannot be standardized by changing the network;
+instead each dimension's error is divided by the expert actions' standard
+deviation s_d (:func:`action_scale`): Σ_d ((â_d − a_d)/s_d)², which is exactly
+the MSE of standardized predictions against standardized targets
+((â − m)/s − (a − m)/s), the z-scored BC of the learning diagnosis.  Before
+the first fit the actor's last layer is rescaled row by row into the expert's
+units (:func:`scale_actor_output`), so the standardized output starts where
+SB3's initialisation puts an output (without it an SAC or TD3 actor starts
+~100 standard deviations off a 0.004-scale dimension, and that error swamps
+the others': on a synthetic 0.9 / 0.004 / 0.5-scale fit of 240 Adam steps the
+weighting alone left TD3's and SAC's errors at 0.7 / 2.0 / 0.8 of each
+dimension's variance, against ≤ 0.05 / 0.34 / 0.05 with the rescaling, and
+the plain MSE at ≤ 0.01 / 16–140 / 0.02).  The saved model stays a
+plain SB3 policy.  The scale is that of the data the fit sees (for DAgger: the
+aggregate at each refit).
 
-* PPO: negative log-likelihood of the expert action under the diagonal
-  Gaussian (``policy.evaluate_actions``), targets clipped to ±0.999 — the
-  Gaussian is unbounded, so clipping only keeps saturated wheel commands
-  from pulling the mean beyond the action bounds;
-* SAC: mean squared error of the deterministic action tanh(μ) plus
-  :data:`SAC_NLL_WEIGHT` × the negative log-likelihood under the squashed
-  Gaussian, targets clipped to ±0.995 — atanh(±1) is infinite and the expert
-  often saturates the wheel at ±1;
-* TD3: mean squared error of the (tanh-squashed) deterministic actor; the
+Losses, per algorithm (â the deterministic action the evaluator will take):
+
+* PPO: the normalized MSE of the Gaussian's mean plus :data:`PPO_NLL_WEIGHT` ×
+  the negative log-likelihood of the expert action under the diagonal Gaussian
+  (which fits log σ, the exploration noise PPO starts from), targets clipped
+  to ±0.999 — the Gaussian is unbounded, so clipping only keeps saturated
+  wheel commands from pulling the mean beyond the action bounds.  The
+  likelihood alone is scale-invariant only at its optimum (there its mean
+  gradient is weighted by 1/σ_d²), and σ starts equal for every dimension;
+* SAC: the normalized MSE of tanh(μ) plus :data:`SAC_NLL_WEIGHT` × the
+  negative log-likelihood under the squashed Gaussian, targets clipped to
+  ±0.995 — atanh(±1) is infinite and the expert often saturates the wheel;
+* TD3: the normalized MSE of the (tanh-squashed) deterministic actor; the
   target actor is then copied from the actor, as TD3 expects them equal at
   the start.
 
@@ -42,38 +67,30 @@ from typing import Any
 
 import numpy as np
 
-from .evaluate import EVALUATION_SEED_BASE
+from .imitation_seeds import demonstration_seeds
 from .rollout import EpisodeObserver, play_episode
 
-DEMO_SEED_STRIDE = 1000  # demonstration episode i of training seed s uses env seed s·1000 + i
-MAX_DEMO_EPISODES = DEMO_SEED_STRIDE  # beyond it seeds of neighbouring training seeds would overlap
 PPO_TARGET_CLIP = 0.999  # PPO: clip expert targets (its Gaussian is unbounded, this is only hygiene)
 SAC_TARGET_CLIP = 0.995  # SAC: atanh(0.995) ≈ 3.0, a finite, well-conditioned pre-squash target
 SAC_NLL_WEIGHT = 0.1  # SAC: weight of the log-likelihood next to the MSE (the NLL is ~10× larger in size)
+PPO_NLL_WEIGHT = 0.1  # PPO: the same weight; the log-likelihood fits log σ, the normalized MSE fits the mean
+# Per-dimension action scale: the expert actions' standard deviation, floored at 0.1 % of the action range, so a
+# dimension the expert holds (nearly) constant gets a bounded weight (1e6 at most) instead of an infinite one.
+ACTION_SCALE_FLOOR = 1.0e-3
 
 
-def demonstration_seeds(episodes: int, seed: int) -> list[int]:
-    """Env seeds of the demonstration episodes of training seed ``seed``: ``seed·1000 + i``, all < 1 000 000.
+def action_scale(actions: np.ndarray) -> np.ndarray:
+    """Per-dimension scale of expert ``actions`` (N, a): their standard deviation, at least :data:`ACTION_SCALE_FLOOR`.
 
-    Raises ``ValueError`` if ``episodes`` is not in [1, 1000] or a seed would
-    reach the evaluation seeds (so ``seed`` ≤ 999 for any demonstrations).
+    The behaviour-cloning loss divides each dimension's error by it (module
+    docstring): the expert's commands differ in size by orders of magnitude
+    between dimensions (torque mode: joint commands ≈ 0.004 of scale, the
+    wheel saturating), and an unweighted loss would fit the large one only.
     """
-    if (
-        isinstance(episodes, bool)
-        or not isinstance(episodes, (int, np.integer))
-        or not 1 <= episodes <= MAX_DEMO_EPISODES
-    ):
-        raise ValueError(f"demonstration episodes must be an int in [1, {MAX_DEMO_EPISODES}], got {episodes!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be an int ≥ 0, got {seed!r}")
-    last = DEMO_SEED_STRIDE * int(seed) + int(episodes) - 1
-    if last >= EVALUATION_SEED_BASE:
-        raise ValueError(
-            f"demonstration seeds seed·{DEMO_SEED_STRIDE} + i reach {last} ≥ {EVALUATION_SEED_BASE} (the evaluation "
-            f"seeds) with seed {seed}: behaviour cloning needs a training seed ≤ "
-            f"{(EVALUATION_SEED_BASE - episodes) // DEMO_SEED_STRIDE}"
-        )
-    return [DEMO_SEED_STRIDE * int(seed) + i for i in range(int(episodes))]
+    actions = np.asarray(actions, dtype=np.float64)
+    if actions.ndim != 2 or actions.shape[0] == 0:
+        raise ValueError(f"actions must have shape (N, a) with N ≥ 1, got {actions.shape}")
+    return np.maximum(actions.std(axis=0), ACTION_SCALE_FLOOR).astype(np.float32)
 
 
 class FrameStacker:
@@ -122,10 +139,14 @@ class _DemonstrationRecorder(EpisodeObserver):
 
     def on_step(self, step: int, action: Any, obs: Any, reward: float, info: Mapping[str, Any], done: bool) -> None:
         self.observations.append(self._stacked)  # the stack before this step: what the expert acted on
-        self.actions.append(np.clip(np.asarray(action, dtype=np.float32).reshape(-1), -1.0, 1.0))
+        self.actions.append(np.clip(np.asarray(self.label(action), dtype=np.float32).reshape(-1), -1.0, 1.0))
         self._stacked = self.stacker.push(obs)
         self.steps = step
         self.episode_return += float(reward)
+
+    def label(self, action: Any) -> Any:
+        """The label of a step whose executed action was ``action``: the action itself (the expert played it)."""
+        return action
 
 
 def collect_demonstrations(
@@ -202,17 +223,20 @@ def pretrain(
     epochs: int = 10,
     batch_size: int = 256,
     lr: float = 1e-3,
+    normalize_actions: bool = True,
 ) -> list[float]:
     """Fit ``model``'s actor to expert ``actions`` on ``obs`` (already normalized); the mean loss of each epoch.
 
     ``obs``: (N, d) in the model's input space (d = its observation size);
     ``actions``: (N, 3) in [−1, 1].  ``epochs`` passes over shuffled
     minibatches of ``batch_size`` with Adam at learning rate ``lr``.  The loss
-    depends on the algorithm (module docstring); only actor parameters change.
-    Shuffling is seeded with the model's seed, so a run is repeatable.
+    depends on the algorithm (module docstring); each action dimension's error
+    is divided by :func:`action_scale` of ``actions`` unless
+    ``normalize_actions`` is false (then every scale is 1, the plain MSE, for
+    comparison).  Only actor parameters change.  Shuffling is seeded with the
+    model's seed, so a run is repeatable.
     """
     import torch as th
-    from torch.nn import functional
 
     algo = _algo_of(model)
     obs = np.asarray(obs, dtype=np.float32)
@@ -243,6 +267,12 @@ def pretrain(
     optimizer = th.optim.Adam(params, lr=lr)
     obs_t = th.as_tensor(obs, device=device)
     act_t = th.as_tensor(np.clip(actions, -clip, clip), device=device)
+    scale = action_scale(actions) if normalize_actions else np.ones(actions.shape[1], dtype=np.float32)
+    inv_scale = th.as_tensor(1.0 / scale, device=device)
+
+    def normalized_mse(predicted: th.Tensor, target: th.Tensor) -> th.Tensor:
+        return (((predicted - target) * inv_scale) ** 2).mean()
+
     generator = th.Generator().manual_seed(int(model.seed or 0))
     n = obs_t.shape[0]
     losses: list[float] = []
@@ -255,16 +285,17 @@ def pretrain(
                 idx = order[start : start + batch_size]
                 o, a = obs_t[idx], act_t[idx]
                 if algo == "ppo":
-                    _, log_prob, _ = policy.evaluate_actions(o, a)
-                    loss = -log_prob.mean()
+                    dist = policy.get_distribution(o)
+                    nll = -dist.log_prob(a).mean()
+                    loss = normalized_mse(dist.distribution.mean, a) + PPO_NLL_WEIGHT * nll
                 elif algo == "sac":
                     actor = policy.actor
                     mean_actions, log_std, kwargs = actor.get_action_dist_params(o)
                     dist = actor.action_dist.proba_distribution(mean_actions, log_std, **kwargs)
                     nll = -dist.log_prob(a).mean()
-                    loss = functional.mse_loss(th.tanh(mean_actions), a) + SAC_NLL_WEIGHT * nll
+                    loss = normalized_mse(th.tanh(mean_actions), a) + SAC_NLL_WEIGHT * nll
                 else:
-                    loss = functional.mse_loss(policy.actor(o), a)
+                    loss = normalized_mse(policy.actor(o), a)
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
@@ -277,4 +308,82 @@ def pretrain(
     return losses
 
 
-__all__ = ["FrameStacker", "collect_demonstrations", "demonstration_seeds", "pretrain"]
+def _output_layer(model: Any) -> Any:
+    """The actor's last linear layer (PPO: the Gaussian mean's, SAC: μ before tanh, TD3: the one before tanh)."""
+    from torch import nn
+
+    algo = _algo_of(model)
+    policy = model.policy
+    if algo == "ppo":
+        return policy.action_net
+    if algo == "sac":
+        return policy.actor.mu
+    return [module for module in policy.actor.mu if isinstance(module, nn.Linear)][-1]
+
+
+def scale_actor_output(model: Any, actions: np.ndarray) -> None:
+    """Put an untrained actor's output in the expert actions' units, dimension by dimension (in place).
+
+    Row d of the last layer's weights is multiplied by s_d (:func:`action_scale`)
+    and its bias becomes s_d·b_d + c_d, with c_d the expert's mean action
+    (PPO's linear mean) or its atanh (the tanh-squashed SAC and TD3 actors).
+    The actor's output in standardized units, (â − m)/s, then starts as SB3
+    initialised it, so the normalized loss of :func:`pretrain` is exactly a
+    standardized-target fit: without this an actor initialised for O(1)
+    outputs starts thousands of standard deviations off a 0.004-scale
+    dimension, and that dimension's error swamps the others' for many epochs.
+    Called once, before behaviour cloning's first fit; DAgger's refits start
+    from the fitted weights.
+    """
+    import torch as th
+
+    actions = np.asarray(actions, dtype=np.float64)
+    scale = action_scale(actions).astype(np.float64)
+    mean = actions.mean(axis=0)
+    centre = mean if _algo_of(model) == "ppo" else np.arctanh(np.clip(mean, -SAC_TARGET_CLIP, SAC_TARGET_CLIP))
+    layer = _output_layer(model)
+    with th.no_grad():
+        weight_scale = th.as_tensor(scale, dtype=layer.weight.dtype, device=layer.weight.device)
+        layer.weight.mul_(weight_scale[:, None])
+        layer.bias.mul_(weight_scale).add_(th.as_tensor(centre, dtype=layer.bias.dtype, device=layer.bias.device))
+    if _algo_of(model) == "td3":
+        model.policy.actor_target.load_state_dict(model.policy.actor.state_dict())
+
+
+def fit_actor(
+    model: Any, vecnorm: Any, obs: np.ndarray, actions: np.ndarray, bc: Mapping[str, Any], scale_output: bool = True
+) -> list[float]:
+    """Fit the run's observation statistics and then its actor on (raw ``obs``, expert ``actions``); epoch losses.
+
+    With a ``vecnorm`` that normalizes observations, its statistics are
+    replaced by those of ``obs`` (the policy is cloned in the normalized space;
+    their count, N samples, makes RL's later updates move them only
+    gradually), and the actor sees ``vecnorm.normalize_obs(obs)``.  With
+    ``scale_output`` (behaviour cloning's first fit) the untrained actor's
+    output is first put in the expert's units (:func:`scale_actor_output`);
+    DAgger's refits pass False and continue from the fitted weights.  ``bc``:
+    config.yml's ``bc`` entry (``epochs``, ``batch_size``, ``lr``).  Behaviour
+    cloning and every DAgger refit go through here, so both use one loss.
+    """
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    inputs = np.asarray(obs, dtype=np.float32)
+    if vecnorm is not None and vecnorm.norm_obs:
+        rms = RunningMeanStd(shape=vecnorm.obs_rms.mean.shape)
+        rms.update(inputs.astype(np.float64))
+        vecnorm.obs_rms = rms
+        inputs = vecnorm.normalize_obs(inputs)
+    if scale_output:
+        scale_actor_output(model, actions)
+    return pretrain(model, inputs, actions, int(bc["epochs"]), int(bc["batch_size"]), float(bc["lr"]))
+
+
+__all__ = [
+    "FrameStacker",
+    "action_scale",
+    "collect_demonstrations",
+    "demonstration_seeds",
+    "fit_actor",
+    "pretrain",
+    "scale_actor_output",
+]

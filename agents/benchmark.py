@@ -199,7 +199,7 @@ def run_learned(
         info = rep["info"]
         name = (
             info["algo"]
-            + ("+bc" if info["variant"] else "")
+            + (f"+{info['variant']}" if info["variant"] else "")
             + (f"-fs{info['frame_stack']}" if info["frame_stack"] != 4 else "")
         )
         groups.setdefault(name, {}).setdefault(rep["env_id"], []).append(rep["aggregate"]["success_rate"]["mean"])

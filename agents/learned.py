@@ -44,7 +44,8 @@ def run_info(run: Path) -> dict[str, Any]:
 
     meta = json.loads((run / "model.json").read_text())
     config = yaml.safe_load((run / "config.yml").read_text()) if (run / "config.yml").exists() else {}
-    variant = "bc" if _find_key(config, "bc_demos") else ""
+    # Behaviour-cloned runs, and those refined by DAgger, are their own configurations (never pooled with RL alone).
+    variant = ("bc+dagger" if _find_key(config, "dagger") else "bc") if _find_key(config, "bc_demos") else ""
     return {
         "run": str(run),
         "algo": meta["algo"],
@@ -89,7 +90,7 @@ def learning_curves(
         info = run_info(run)
         name = (
             info["algo"]
-            + ("+bc" if info["variant"] else "")
+            + (f"+{info['variant']}" if info["variant"] else "")
             + (f" fs{info['frame_stack']}" if info["frame_stack"] != 4 else "")
         )
         groups[info["env_id"]][name].append(read_eval_log(run))

@@ -37,8 +37,11 @@ OWNER_NAME = ".owner.json"  # who holds the lock (the lock file itself is trunca
 CHECKPOINTS = "checkpoints"
 POINTER_NAME = "latest.json"
 STEP_PATTERN = re.compile(r"^step_(\d+)\.zip$")
+DAGGER_LOG = "dagger.json"  # agents.dagger's per-round record, written before checkpoint 0
 # What a run writes before its first checkpoint: a folder holding only these may be started over.
-RESTARTABLE_ENTRIES = ("config.yml", "command.txt", "meta.json", "eval_log.csv", "eval_log.json", "tb", CHECKPOINTS)
+RESTARTABLE_ENTRIES = (
+    "config.yml", "command.txt", "meta.json", "eval_log.csv", "eval_log.json", "tb", CHECKPOINTS, DAGGER_LOG,
+)  # fmt: skip
 LOCK_ENTRIES = (LOCK_NAME, OWNER_NAME)
 NORMALIZATION_SUFFIXES = ("_vecnormalize.json", "_vecnormalize.pkl")  # plain first: the loader prefers it
 REPLAY_SUFFIXES = ("_replay_buffer.npz", "_replay_buffer.pkl")
@@ -351,6 +354,7 @@ def clear_for_restart(run_dir: str | os.PathLike, keep: tuple[str, ...] = ()) ->
 
 
 __all__ = [
+    "DAGGER_LOG",
     "LOCK_NAME",
     "RunLock",
     "RunLockedError",

@@ -3,7 +3,8 @@
     spacecapture train --algo {ppo,sac,td3,tqc,ppo_lstm} --env SpaceCapture-CaseB-v1 [--timesteps N] --seed S
         [--n-envs K] [--hyperparams FILE] [--set KEY=VALUE ...] [--run-dir DIR] [--resume RUN_DIR]
         [--eval-every STEPS] [--eval-episodes E] [--eval-seed B] [--checkpoint-every STEPS]
-        [--bc-demos [EPISODES]] [--bc-epochs N] [--bc-batch-size B] [--bc-lr LR] [--vec {dummy,subproc}]
+        [--bc-demos [EPISODES]] [--bc-epochs N] [--bc-batch-size B] [--bc-lr LR] [--vec {dummy,subproc,native}]
+        [--dagger-rounds R [--dagger-episodes K] [--dagger-beta B]]
         [--env-kwargs JSON] [--device DEV] [--torch-threads T] [--no-progress] [--trust-pickle]
 
 Hyper-parameters
@@ -16,7 +17,8 @@ then the ``--set KEY=VALUE`` overrides).  Unknown keys, wrong types and
 ranges are ``ValueError`` naming the key.  ``--timesteps`` defaults to the
 file's ``n_timesteps``.  Behaviour cloning settings are flags
 (``--bc-epochs``, ``--bc-batch-size``, ``--bc-lr``), stored as ``bc`` in
-``config.yml``; rl_zoo3 would pass file keys to the SB3 constructor.
+``config.yml``; rl_zoo3 would pass file keys to the SB3 constructor.  DAgger
+after behaviour cloning (``--dagger-rounds``, :mod:`agents.dagger`) is stored as ``dagger``.
 
 Algorithms
 ----------
@@ -35,7 +37,7 @@ bookkeeping included, is checkpointed as arrays), one frame, no
 Environments
 ------------
 ``make_vec_env`` (``DummyVecEnv``, or ``SubprocVecEnv`` with ``--vec
-subproc``) of :func:`agents.evaluate.make_env` (so a ``time_limit_s`` in
+subproc``; ``--vec native``: :mod:`agents.native_vec`) of :func:`agents.evaluate.make_env` (so a ``time_limit_s`` in
 ``--env-kwargs`` is the episodes' one limit, as in the evaluator), env seeds
 ``S + rank`` at the first reset, then ``VecFrameStack(frame_stack)`` when
 frame_stack > 1, then ``VecNormalize`` when ``normalize``.  The statistics are
@@ -53,6 +55,7 @@ Run directory (default ``runs/<algo>-<env short name>-s<seed>-<YYYYmmdd-HHMMSS>`
     config.yml                 resolved hyper-parameters, run settings and every CLI argument
     command.txt                the exact command line (one line per start: the first, then each --resume)
     meta.json                  versions, git commit, machine, times, fps, behaviour cloning results, resumes
+    dagger.json                with --dagger-rounds: per-round statistics and the aggregated dataset's size
     tb/<algo>_1/               TensorBoard event files (SB3's, plus eval/*; a resume appends to the same folder)
     checkpoints/
         step_<N>.zip           model after N env steps ...
@@ -99,7 +102,8 @@ continues with ``reset_num_timesteps=False`` to the original total.  Rows of
 so the log stays that of the model's own history.  A run with no sound
 checkpoint starts over from step 0.  The k-th resume
 seeds its envs with ``S + k·n_envs + rank`` (wrapped below 1 000 000), so it
-does not replay the episodes the run began with.
+does not replay the episodes the run began with.  Behaviour cloning and DAgger
+run only in a fresh session (before checkpoint 0): a resume never repeats them.
 
 Modules
 -------
@@ -234,6 +238,9 @@ class TrainOptions:
     bc_epochs: int = DEFAULT_BC_EPOCHS
     bc_batch_size: int = DEFAULT_BC_BATCH_SIZE
     bc_lr: float = DEFAULT_BC_LR
+    dagger_rounds: int = 0  # DAgger rounds after behaviour cloning (agents.dagger); 0: none
+    dagger_episodes: int | None = None  # None: agents.dagger.DEFAULT_DAGGER_EPISODES
+    dagger_beta: float | None = None  # None: agents.dagger.DEFAULT_DAGGER_BETA
     vec: str = "dummy"
     env_kwargs: dict[str, Any] | None = None
     device: str = "cpu"
@@ -283,6 +290,9 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         from .bc import demonstration_seeds
 
         demonstration_seeds(options.bc_demos, options.seed)
+    from .dagger import check_dagger_options
+
+    dagger = check_dagger_options(options.dagger_rounds, options.dagger_episodes, options.dagger_beta, options.bc_demos)
     if options.eval_every is not None and (not _is_int(options.eval_every) or options.eval_every < 0):
         raise ValueError(f"--eval-every must be an int ≥ 0 (env steps; 0: none), got {options.eval_every!r}")
     if not _is_int(options.eval_episodes) or not 1 <= options.eval_episodes <= SEED_BLOCK:
@@ -320,6 +330,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         "checkpoint_every": default_step if options.checkpoint_every is None else int(options.checkpoint_every),
         "bc_demos": int(options.bc_demos),
         "bc": bc,
+        "dagger": dagger,
         "vec": options.vec,
         "device": options.device,
         "torch_threads": int(options.torch_threads),

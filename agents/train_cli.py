@@ -15,6 +15,7 @@ import sys
 from typing import Any
 
 from .arg_types import json_object, non_negative_int, positive_float, positive_int
+from .dagger import DEFAULT_DAGGER_BETA, DEFAULT_DAGGER_EPISODES
 from .eval_seeds import EVALUATION_SEED_BASE
 from .hyperparam_schema import ALGOS
 from .train import (
@@ -36,8 +37,8 @@ from .training_env import VEC_KINDS
 EXIT_SIGNAL_BASE = 128  # shell convention: exit status 128 + signal number (130 for Ctrl-C, 143 for SIGTERM)
 RUN_OPTIONS = (
     "algo", "env", "timesteps", "seed", "n_envs", "hyperparams", "overrides", "run_dir", "eval_every",
-    "eval_episodes", "eval_seed", "checkpoint_every", "bc_demos", "bc_epochs", "bc_batch_size", "bc_lr", "vec",
-    "env_kwargs", "device", "torch_threads",
+    "eval_episodes", "eval_seed", "checkpoint_every", "bc_demos", "bc_epochs", "bc_batch_size", "bc_lr",
+    "dagger_rounds", "dagger_episodes", "dagger_beta", "vec", "env_kwargs", "device", "torch_threads",
 )  # fmt: skip
 
 
@@ -136,6 +137,19 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         "--bc-lr", metavar="LR", type=positive_float, default=None,
         help=f"behaviour cloning: Adam learning rate (default: {DEFAULT_BC_LR:g})",
     )  # fmt: skip
+    parser.add_argument(
+        "--dagger-rounds", metavar="R", type=positive_int, default=None,
+        help="DAgger after behaviour cloning (needs --bc-demos): R rounds of learner-driven episodes labelled by "
+        "a shadowing cpc, each followed by a refit on all data (default: none)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--dagger-episodes", metavar="K", type=positive_int, default=None,
+        help=f"DAgger: episodes per round (default: {DEFAULT_DAGGER_EPISODES}; rounds × K ≤ 500)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--dagger-beta", metavar="B", type=float, default=None,
+        help=f"DAgger: round i executes cpc's action with probability B^i, in [0, 1] (default: {DEFAULT_DAGGER_BETA})",
+    )  # fmt: skip
     parser.add_argument("--vec", choices=VEC_KINDS, default=None, help="vectorized env class (default: dummy)")
     parser.add_argument(
         "--env-kwargs",
@@ -188,6 +202,9 @@ def options_from_args(args: argparse.Namespace) -> TrainOptions:
         bc_epochs=pick(args.bc_epochs, DEFAULT_BC_EPOCHS),
         bc_batch_size=pick(args.bc_batch_size, DEFAULT_BC_BATCH_SIZE),
         bc_lr=pick(args.bc_lr, DEFAULT_BC_LR),
+        dagger_rounds=pick(args.dagger_rounds, 0),
+        dagger_episodes=args.dagger_episodes,
+        dagger_beta=args.dagger_beta,
         vec=pick(args.vec, "dummy"),
         env_kwargs=args.env_kwargs,
         device=pick(args.device, "cpu"),

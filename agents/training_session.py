@@ -312,10 +312,9 @@ def _tensorboard_dir(run_dir: Path) -> str | None:
     return str(run_dir / "tb")
 
 
-def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, Any]) -> None:
-    from stable_baselines3.common.running_mean_std import RunningMeanStd
-
-    from .bc import collect_demonstrations, pretrain
+def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, Any]) -> tuple[Any, Any]:
+    """Clone the expert (:mod:`agents.bc`) into ``model``; the demonstrations (raw obs, actions), for DAgger."""
+    from .bc import action_scale, collect_demonstrations, fit_actor
 
     bc = config["bc"]
     episodes = config["bc_demos"]
@@ -325,16 +324,7 @@ def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, 
         run.env_id, episodes, config["seed"], run.frame_stack, env_kwargs=run.env_kwargs
     )
     collect_s = time.perf_counter() - start
-    if vecnorm is not None and vecnorm.norm_obs:
-        # The policy is cloned in the normalized space: fit the statistics on the demonstrations first.
-        # Their count (N samples) makes RL's later updates move them only gradually.
-        rms = RunningMeanStd(shape=vecnorm.obs_rms.mean.shape)
-        rms.update(obs.astype(np.float64))
-        vecnorm.obs_rms = rms
-        inputs = vecnorm.normalize_obs(obs)
-    else:
-        inputs = obs
-    losses = pretrain(model, inputs, actions, bc["epochs"], bc["batch_size"], bc["lr"])
+    losses = fit_actor(model, vecnorm, obs, actions, bc)
     print(
         f"behaviour cloning: {stats['steps']} samples, expert success {100 * stats['success_rate']:.0f}%, "
         f"loss {losses[0]:.4f} → {losses[-1]:.4f} over {len(losses)} epochs ({time.perf_counter() - start:.0f} s)",
@@ -354,10 +344,12 @@ def _behaviour_cloning(run: Run, model: Any, vecnorm: Any, config: Mapping[str, 
                 "epochs": bc["epochs"],
                 "batch_size": bc["batch_size"],
                 "lr": bc["lr"],
+                "action_scale": action_scale(actions).tolist(),
                 "collect_wall_s": round(collect_s, 1),
             },
         }
     )
+    return obs, actions
 
 
 def _training_objects(hp: Mapping[str, Any], algo: str, action_dim: int) -> dict[str, Any]:
@@ -394,7 +386,11 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
             kwargs = model_kwargs(hp, run.algo, int(np.prod(venv.action_space.shape)))
             model = cls(hp["policy"], venv, seed=seed, device=config["device"], tensorboard_log=tb, verbose=0, **kwargs)
             if config["bc_demos"]:
-                _behaviour_cloning(run, model, vecnorm, config)
+                demonstrations = _behaviour_cloning(run, model, vecnorm, config)
+                if config.get("dagger"):  # only here, in a fresh session: a resume never runs DAgger again
+                    from .dagger import run_dagger
+
+                    run_dagger(run, model, vecnorm, *demonstrations)
                 run.write_meta()
             if config["eval_every"] and (config["bc_demos"] or not config.get("eval_after", 0)):
                 _report_eval(run.evaluate(model, vecnorm))  # before checkpoint 0, as at every step
