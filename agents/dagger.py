@@ -175,17 +175,9 @@ class _ShadowLabelRecorder(_DemonstrationRecorder):
 
 def learner_policy(model: Any, algo: str, frame_stack: int, vecnorm: Any) -> Any:
     """The in-memory ``model`` as the evaluator serves it, with a copy of ``vecnorm``'s observation statistics."""
-    from .sb3_policy import SB3Policy
+    from .training_env import in_memory_policy
 
-    stats: dict[str, Any] = {}
-    if vecnorm is not None and vecnorm.norm_obs:
-        stats = {
-            "obs_mean": np.array(vecnorm.obs_rms.mean, copy=True),
-            "obs_var": np.array(vecnorm.obs_rms.var, copy=True),
-            "clip_obs": vecnorm.clip_obs,
-            "epsilon": vecnorm.epsilon,
-        }
-    return SB3Policy(model, algo, frame_stack=frame_stack, source="<dagger learner>", **stats)
+    return in_memory_policy(model, algo, frame_stack, vecnorm, "<dagger learner>")
 
 
 def collect_round(

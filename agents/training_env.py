@@ -100,6 +100,22 @@ def make_training_env(
 
 
 # =========================================================================== evaluation during training
+def in_memory_policy(model: Any, algo: str, frame_stack: int, vecnorm: Any, source: str) -> Any:
+    """The in-memory ``model`` as the evaluator serves a saved one (:class:`agents.sb3_policy.SB3Policy`),
+    with copies of ``vecnorm``'s observation statistics, so serving it never updates them."""
+    from .sb3_policy import SB3Policy
+
+    stats: dict[str, Any] = {}
+    if vecnorm is not None and vecnorm.norm_obs:
+        stats = {
+            "obs_mean": np.array(vecnorm.obs_rms.mean, copy=True),
+            "obs_var": np.array(vecnorm.obs_rms.var, copy=True),
+            "clip_obs": vecnorm.clip_obs,
+            "epsilon": vecnorm.epsilon,
+        }
+    return SB3Policy(model, algo, frame_stack=frame_stack, source=source, **stats)
+
+
 def evaluate_model(
     model: Any,
     algo: str,
@@ -122,18 +138,9 @@ def evaluate_model(
     from .eval_seeds import evaluation_seeds
     from .eval_stats import summarize
     from .rollout import run_episode
-    from .sb3_policy import SB3Policy
 
     seeds = evaluation_seeds(episodes, seed)
-    stats: dict[str, Any] = {}
-    if vecnorm is not None and vecnorm.norm_obs:
-        stats = {
-            "obs_mean": np.array(vecnorm.obs_rms.mean, copy=True),
-            "obs_var": np.array(vecnorm.obs_rms.var, copy=True),
-            "clip_obs": vecnorm.clip_obs,
-            "epsilon": vecnorm.epsilon,
-        }
-    policy = SB3Policy(model, algo, frame_stack=frame_stack, source="<in-memory>", **stats)
+    policy = in_memory_policy(model, algo, frame_stack, vecnorm, "<in-memory>")
     env = make_env(env_id, env_kwargs)
     try:
         per_episode = [run_episode(env, policy, s).metrics() for s in seeds]
