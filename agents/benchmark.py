@@ -1,7 +1,8 @@
 """``spacecapture benchmark``: every policy on every env id, fixed evaluation seeds, one table.
 
     spacecapture benchmark [--episodes 100] [--policies cpc gjm attitude-hold zero] [--envs ...]
-                           [--jobs 2] [--backend {local,ray} [--address ADDR]] [--out runs/benchmark]
+                           [--jobs 2] [--backend {local,ray} [--address ADDR]] [--vec-envs 100]
+                           [--out runs/benchmark]
 
 Policies are the ones named in ``--policies``: scripted policies or saved
 model zips (each on the envs of its own interface, :func:`serves`).  Each
@@ -9,8 +10,10 @@ model zips (each on the envs of its own interface, :func:`serves`).  Each
 documented evaluation seeds, so the numbers are those ``spacecapture
 evaluate`` prints; pairs run in ``--jobs`` worker processes (None: one per CPU), or
 as Ray tasks with ``--backend ray`` (:mod:`agents.ray_backend`: the same work function, so the same
-numbers).  Writes ``benchmark.json`` (every episode) and ``benchmark.md`` (the README table), both
-atomically.
+numbers).  Within a pair a scripted policy's episodes run ``--vec-envs`` at a time on the native
+vector env (:mod:`agents.vector_rollout`: each episode the one the single-env loop plays, so the same
+numbers; 1 is that loop).  Writes ``benchmark.json`` (every episode) and ``benchmark.md`` (the README
+table), both atomically.
 """
 
 from __future__ import annotations
@@ -23,8 +26,13 @@ from typing import Any
 
 import numpy as np
 
+from .vector_rollout import DEFAULT_VEC_ENVS
+
 DEFAULT_ENVS = ("SpaceCapture-CaseA-v1", "SpaceCapture-CaseB-v1", "SpaceCapture-CaseC-v1", "SpaceCapture-Random-v1")
 DEFAULT_POLICIES = ("cpc", "cpc-paper", "gjm", "attitude-hold", "zero")
+# Cost of a pair, in rank: cpc's planner is the dearest per decision, zero's the cheapest (python -m
+# baselines.bench); a model zip, unknown here, ranks above cpc.
+COST_RANK = {"zero": 0, "gjm": 1, "cpc-paper": 2, "attitude-hold": 3, "cpc": 4}
 
 
 def is_learner_id(env_id: str) -> bool:
@@ -56,17 +64,18 @@ def _one_thread() -> None:
         pass
 
 
-def _run_pair(job: tuple[str, str, int, int]) -> dict[str, Any]:
+def _run_pair(job: tuple[str, str, int, int, int]) -> dict[str, Any]:
+    """One (env, policy, episodes, seed, vec_envs) cell: the work function of both backends."""
     from .evaluate import evaluate
 
     if job[1].endswith(".zip"):
         _one_thread()
 
-    env_id, policy, episodes, seed = job
+    env_id, policy, episodes, seed, vec_envs = job
     start = time.perf_counter()
     # The table scores every policy on every env of its interface by design, a model zip included (its sidecar
     # names one env): the mismatch is allowed and kept in the report.
-    report = evaluate(env_id, policy, episodes, seed=seed, progress=False, allow_env_mismatch=True)
+    report = evaluate(env_id, policy, episodes, seed=seed, progress=False, allow_env_mismatch=True, vec_envs=vec_envs)
     report["wall_time_s"] = round(time.perf_counter() - start, 1)
     return report
 
@@ -110,11 +119,12 @@ def run_benchmark(
     command: list[str] | None = None,
     backend: str = "local",
     address: str | None = None,
+    vec_envs: int = DEFAULT_VEC_ENVS,
 ) -> list[dict[str, Any]]:
     """Evaluate every policy on every env; write ``benchmark.json`` and ``benchmark.md`` under ``out``.
 
     ``backend="ray"``: each (policy, env) pair is a Ray task, on a local Ray of ``jobs`` CPUs (None: the
-    machine's) or on the cluster at ``address``.
+    machine's) or on the cluster at ``address``.  ``vec_envs``: see :func:`agents.evaluate.evaluate`.
     """
     from spacecapture_env.io import atomic_write_text
 
@@ -122,17 +132,22 @@ def run_benchmark(
 
     for env_id in envs:
         for policy in policies:
-            validate_arguments(env_id, policy, episodes, seed, None)
-    pairs = [(env_id, policy, episodes, seed) for env_id in envs for policy in policies if serves(policy, env_id)]
+            validate_arguments(env_id, policy, episodes, seed, None, vec_envs)
+    pairs = [
+        (env_id, policy, episodes, seed, vec_envs) for env_id in envs for policy in policies if serves(policy, env_id)
+    ]
+    # The costliest pairs start first, so no worker is left with a long one at the end; the table keeps its order.
+    order = sorted(range(len(pairs)), key=lambda k: -COST_RANK.get(pairs[k][1], len(COST_RANK)))
     if backend == "ray":
         from .ray_backend import ray_map
 
-        reports = ray_map(_run_pair, pairs, jobs, address, envs)
+        done = ray_map(_run_pair, [pairs[k] for k in order], jobs, address, envs)
     elif jobs is None or jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
-            reports = list(pool.map(_run_pair, pairs))
+            done = list(pool.map(_run_pair, [pairs[k] for k in order]))
     else:
-        reports = [_run_pair(p) for p in pairs]
+        done = [_run_pair(pairs[k]) for k in order]
+    reports = [report for _, report in sorted(zip(order, done, strict=True))]
     out = Path(out)
     summary = {"command": command, "episodes": episodes, "seed": seed, "reports": reports}
     atomic_write_text(out / "benchmark.json", json.dumps(summary, indent=1, allow_nan=False) + "\n")
@@ -178,7 +193,7 @@ def run_learned(
         raise ValueError(f"no finished runs (model.zip + model.json) under {runs_root!r}")
     jobs_list = [(str(r), run_info(r)["env_id"], episodes) for r in runs]
     env_ids = sorted({env for _, env, _ in jobs_list})
-    expert_jobs = [(env_id, "cpc", episodes, 0) for env_id in env_ids]
+    expert_jobs = [(env_id, "cpc", episodes, 0, DEFAULT_VEC_ENVS) for env_id in env_ids]
     if backend == "ray":
         from .ray_backend import ray_map, ray_session
 

@@ -83,6 +83,7 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         "(time_limit_s sets the episode length; max_episode_steps allowed)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_vec_envs_argument(parser)
     parser.add_argument(
         "--allow-env-mismatch",
         action="store_true",
@@ -101,6 +102,21 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="allow a model whose loading unpickles objects (an unknown algorithm or policy class, an old "
         "*_vecnormalize.pkl): unpickling can run code, so only for files you made or trust",
+    )
+
+
+def add_vec_envs_argument(parser: argparse.ArgumentParser) -> None:
+    """``--vec-envs N``: a scripted policy's episodes N at a time on the native vector env (same numbers)."""
+    from .vector_rollout import DEFAULT_VEC_ENVS
+
+    parser.add_argument(
+        "--vec-envs",
+        metavar="N",
+        type=positive_int,
+        default=DEFAULT_VEC_ENVS,
+        help="scripted policies: play N episodes at a time on the native vector env, each the episode the "
+        "single-env loop plays (same numbers, faster); 1: that loop; saved models always use it "
+        "(default: %(default)s)",
     )
 
 
@@ -125,7 +141,7 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
     from .run_checks import check_output_dir, check_output_file, check_video_path, set_torch_threads
 
     try:
-        validate_arguments(args.env, args.policy, args.episodes, args.seed, args.env_kwargs)
+        validate_arguments(args.env, args.policy, args.episodes, args.seed, args.env_kwargs, args.vec_envs)
         make_env(args.env, args.env_kwargs).close()  # bad env kwargs are usage errors, found before any episode
         # Every output is checked before the first episode: a run must not fail at its end on a bad path.
         if args.json is not None:
@@ -146,6 +162,7 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
         "command": command,
         "trust_pickle": args.trust_pickle,
         "allow_env_mismatch": args.allow_env_mismatch,
+        "vec_envs": args.vec_envs,
     }
     # --plot/--video record episode 0 while the evaluation runs it: no episode runs twice.
     recording = args.plot is not None or args.video is not None
@@ -216,6 +233,7 @@ def add_benchmark_arguments(parser: argparse.ArgumentParser) -> None:
         help="with --backend ray: the Ray cluster to run on (HEAD:6379 after 'ray start --head', or auto); "
         "default: a local Ray",
     )
+    add_vec_envs_argument(parser)
     parser.add_argument(
         "--out",
         default=DEFAULT_BENCHMARK_OUT,
@@ -256,7 +274,15 @@ def run_benchmark_command(args: argparse.Namespace, parser: argparse.ArgumentPar
     if not args.no_scripted:
         try:
             reports = run_benchmark(
-                args.episodes, list(args.policies), args.envs, args.out, jobs, args.seed, args.argv, **backend
+                args.episodes,
+                list(args.policies),
+                args.envs,
+                args.out,
+                jobs,
+                args.seed,
+                args.argv,
+                vec_envs=args.vec_envs,
+                **backend,
             )
         except ValueError as exc:
             parser.error(str(exc))

@@ -12,6 +12,8 @@ episode 0 as it runs, for ``--plot``/``--video``) or one recorded episode alone
 * :mod:`agents.eval_env` — :func:`make_env`;
 * :mod:`agents.sb3_policy`, :mod:`agents.sb3_loading` — saved SB3 models as policies;
 * :mod:`agents.rollout` — :func:`run_episode`, the one episode loop (with observers);
+* :mod:`agents.vector_rollout` — the same episodes ``vec_envs`` at a time on the native vector
+  env (scripted policies; the default, identical per episode), ``vec_envs=1`` the single loop;
 * :mod:`agents.eval_stats` — the metrics declared once (units, aggregation) and :func:`summarize`;
 * :mod:`agents.eval_report` — the report document, its JSON and its text.
 
@@ -54,6 +56,8 @@ from typing import Any
 
 import gymnasium as gym
 
+from baselines import RobotKnowledge
+
 from .eval_env import make_env, spacecapture_env_ids
 from .eval_report import evaluation_report, to_jsonable
 from .eval_seeds import (
@@ -88,6 +92,7 @@ from .rollout import (
 from .sb3_loading import SB3_ALGORITHMS, load_sb3_policy, read_sidecar, sidecar_paths
 from .sb3_policy import SB3Policy
 from .time_limit import episode_steps
+from .vector_rollout import DEFAULT_VEC_ENVS, check_vec_envs, evaluate_episodes, vector_rows
 
 _VERSION_SUFFIX = re.compile(r"-v(\d+)$")
 
@@ -99,6 +104,7 @@ def validate_arguments(
     episodes: Any = 1,
     seed: Any = 0,
     env_kwargs: Any = None,
+    vec_envs: Any = DEFAULT_VEC_ENVS,
 ) -> None:
     """Raise ``ValueError`` naming the first bad argument of :func:`evaluate` (nothing is built)."""
     if not isinstance(env_id, str) or env_id not in gym.envs.registry:
@@ -109,6 +115,7 @@ def validate_arguments(
     check_policy_spec(policy_spec)
     check_episodes(episodes)
     check_seed(seed)
+    check_vec_envs(vec_envs)
     if env_kwargs is not None:
         if not isinstance(env_kwargs, Mapping):
             raise ValueError(f"env_kwargs must be a dict or None, got {type(env_kwargs).__name__}")
@@ -247,6 +254,7 @@ def evaluate(
     command: Sequence[str] | None = None,
     trust_pickle: bool = False,
     allow_env_mismatch: bool = False,
+    vec_envs: int = DEFAULT_VEC_ENVS,
 ) -> dict[str, Any]:
     """Evaluate ``policy_spec`` on ``env_id`` over ``episodes`` fixed-seed episodes; a JSON-ready report.
 
@@ -261,9 +269,22 @@ def evaluate(
     what the caller passes (the CLI passes its argv), else None.
     ``trust_pickle``: see :func:`load_policy`.  A model trained on another env id (its sidecar's) is a
     ``ValueError`` unless ``allow_env_mismatch``; the report's ``env_mismatch`` then says so.
+    ``vec_envs`` (int in [1, 1000]): a scripted policy's episodes run that many at a time on the native
+    vector env (:mod:`agents.vector_rollout`), each the episode the single loop (``vec_envs=1``, and always
+    for saved models) plays: the report is the same.
     """
     report, _ = _evaluate(
-        env_id, policy_spec, episodes, seed, env_kwargs, progress, command, trust_pickle, allow_env_mismatch, None
+        env_id,
+        policy_spec,
+        episodes,
+        seed,
+        env_kwargs,
+        progress,
+        command,
+        trust_pickle,
+        allow_env_mismatch,
+        None,
+        vec_envs,
     )
     return report
 
@@ -281,6 +302,7 @@ def evaluate_recorded(
     frame_stride: int | None = None,
     frame_size: tuple[int, int] | None = None,
     snapshot_every: int = SNAPSHOT_EVERY_STEPS,
+    vec_envs: int = DEFAULT_VEC_ENVS,
 ) -> tuple[dict[str, Any], EpisodeResult]:
     """:func:`evaluate`, with evaluation episode 0 recorded while it runs: (report, episode 0).
 
@@ -289,7 +311,8 @@ def evaluate_recorded(
     ``frame_stride``-th frame drawn at ``frame_size`` pixels (default: the env's
     ``render_size``).  Only that episode is drawn; the env never renders.  The
     report is the one :func:`evaluate` returns for the same arguments: recording
-    reads the state and does not change it, and no episode runs twice.
+    reads the state and does not change it, and no episode runs twice.  Episode 0 runs on the single env;
+    the others as ``vec_envs`` says (:func:`evaluate`).
     """
     report, first = _evaluate(
         env_id,
@@ -302,6 +325,7 @@ def evaluate_recorded(
         trust_pickle,
         allow_env_mismatch,
         {"record": True, "snapshot_every": snapshot_every, "frame_stride": frame_stride, "frame_size": frame_size},
+        vec_envs,
     )
     assert first is not None
     return report, first
@@ -318,9 +342,10 @@ def _evaluate(
     trust_pickle: bool,
     allow_env_mismatch: bool,
     recording: Mapping[str, Any] | None,
+    vec_envs: int = DEFAULT_VEC_ENVS,
 ) -> tuple[dict[str, Any], EpisodeResult | None]:
     """The evaluation loop; ``recording`` (keywords of :func:`run_episode`) applies to episode 0 only."""
-    validate_arguments(env_id, policy_spec, episodes, seed, env_kwargs)
+    validate_arguments(env_id, policy_spec, episodes, seed, env_kwargs, vec_envs)
     if recording is not None:  # before any episode: a bad argument must not cost a whole evaluation
         check_recording(recording["snapshot_every"], recording["frame_stride"], recording["frame_size"])
     mismatch = check_model_env(policy_spec, env_id, allow_env_mismatch)
@@ -331,18 +356,36 @@ def _evaluate(
     try:
         policy = load_policy(policy_spec, env, trust_pickle=trust_pickle)
         bar = _progress_bar(episodes, progress, f"{policy_spec} on {env_id}")
-        per_episode = []
-        successes = 0
-        for i, episode_seed in enumerate(seeds):
-            result = run_episode(env, policy, episode_seed, **(recording if i == 0 and recording else {}))
-            if i == 0 and recording is not None:
-                first = result
-            metrics = result.metrics()
-            per_episode.append(metrics)
-            successes += int(metrics["success"])
+        per_episode: list[dict[str, Any]] = [{}] * episodes
+        finished = []
+
+        def keep(i: int, result: EpisodeResult) -> None:
+            per_episode[i] = result.metrics()
+            finished.append(bool(result.success))
             if bar is not None:
                 bar.update(1)
-                bar.set_postfix(success=f"{successes}/{len(per_episode)}")
+                bar.set_postfix(success=f"{sum(finished)}/{len(finished)}")
+
+        start = 0
+        if recording is not None:  # the recorded episode 0 on the single env, as it draws and snapshots it
+            first = run_episode(env, policy, seeds[0], **recording)
+            keep(0, first)
+            start = 1
+        rows = vector_rows(env_id, policy_spec, vec_envs, episodes - start)
+        if rows > 1:
+            knowledge = RobotKnowledge.from_env(env)
+            evaluate_episodes(
+                env_id,
+                env_kwargs,
+                lambda: load_policy(policy_spec, env, trust_pickle=trust_pickle),
+                knowledge,
+                seeds[start:],
+                rows,
+                lambda j, result: keep(start + j, result),
+            )
+        else:
+            for i in range(start, episodes):
+                keep(i, run_episode(env, policy, seeds[i]))
         max_steps = episode_steps(env)
         details = describe_policy(policy, policy_spec)
     finally:
@@ -412,6 +455,7 @@ __all__ = [
     "BOOTSTRAP_RESAMPLES",
     "BOOTSTRAP_RNG_SEED",
     "CONFIDENCE",
+    "DEFAULT_VEC_ENVS",
     "EVALUATION_SEED_BASE",
     "METRIC_UNITS",
     "SB3_ALGORITHMS",

@@ -18,7 +18,7 @@ kwargs as for the single env, so both paths truncate at the same step.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -26,28 +26,11 @@ import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-import spacecapture_env
 from spacecapture_env.vector import SpaceCaptureVectorEnv
 
-from .time_limit import with_time_limit
+from .vector_rollout import make_native_vector_env  # its one owner (the evaluator builds it too, without SB3)
 
 MONITOR_DIGITS = 6  # Monitor rounds episode return and time to 6 digits
-
-
-def make_native_vector_env(env_id: str, env_kwargs: Mapping[str, Any] | None, n_envs: int) -> SpaceCaptureVectorEnv:
-    """``gym.make_vec(env_id, n_envs, vectorization_mode="vector_entry_point", **env_kwargs)``.
-
-    Errors name ``env_kwargs``; ``time_limit_s`` is applied as :func:`agents.eval_env.make_env` applies it.
-    """
-    spec = gym.envs.registry.get(env_id)
-    if spec is None or spec.vector_entry_point != spacecapture_env.VECTOR_ENTRY_POINT:
-        raise ValueError(f"env_id {env_id!r} has no SpaceCapture native vector env (--vec native)")
-    kwargs = with_time_limit(env_id, env_kwargs or {})
-    try:
-        venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"env_kwargs: {exc}") from exc
-    return venv.unwrapped
 
 
 class NativeVecEnv(VecEnv):

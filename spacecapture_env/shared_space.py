@@ -173,8 +173,8 @@ class SharedSpace:
         ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
         row_of = {int(body_id): row for row, body_id in enumerate(ids.tolist())}
         for slot, world in enumerate(self.worlds):
-            if world is not None:
-                self._rows[slot] = [row_of[body.id] for body in _world_bodies(world)]
+            # An empty slot (a parked env) reads row 0: meaningless, but in range of the smaller table.
+            self._rows[slot] = [row_of[body.id] for body in _world_bodies(world)] if world is not None else 0
 
     # --- per decision -----------------------------------------------------------------
     def read_bodies(self) -> np.ndarray:
@@ -185,6 +185,8 @@ class SharedSpace:
         self._buffer.clear()
         pymunk.batch.get_space_bodies(self.space, BODY_FIELDS, self._buffer)
         table = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, BODY_ROW)
+        if not len(table):  # every slot empty
+            return np.zeros((*self._rows.shape, BODY_ROW))
         return table[self._rows]
 
     def command(self, slots: Sequence[int], positions: np.ndarray, velocities: np.ndarray, motors: np.ndarray) -> None:

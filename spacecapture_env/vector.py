@@ -14,7 +14,9 @@ all envs in numpy (:mod:`.vector_math`) instead of once per env in Python.
 Autoreset is gymnasium 1.x's default, ``AutoresetMode.NEXT_STEP``
 (``metadata["autoreset_mode"]``): the step after an episode ends resets that
 env, ignores its action and returns its reset observation and info with reward
-0 and neither flag, as ``SyncVectorEnv`` does.  ``info`` is gymnasium's vector
+0 and neither flag, as ``SyncVectorEnv`` does.  Chosen envs restart with chosen seeds through
+``reset(seed=[…], options={"reset_mask": m})`` (the others go on untouched); :meth:`park`
+takes finished envs out of the physics until such a reset names them.  ``info`` is gymnasium's vector
 layout, a dict of arrays with ``_key`` masks.  The time limit is the envs' own
 ``time_limit_s``; an explicit ``max_episode_steps`` adds ``TimeLimit``'s
 truncation, as it does for ``gym.make``.
@@ -119,6 +121,7 @@ class SpaceCaptureVectorEnv(VectorEnv):
         self._steps, self._t, self._distance = np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n)
         self._case = np.full(n, "D", dtype=object)
         self._autoreset = np.zeros(n, dtype=bool)
+        self._parked = np.zeros(n, dtype=bool)  # out of the physics until a reset names them (park)
         self._every_env = np.arange(n)
         self._rngs = [env.np_random for env in self.envs]
         self._tasks = [env.task for env in self.envs]  # CaptureTask objects live as long as their env
@@ -160,10 +163,7 @@ class SpaceCaptureVectorEnv(VectorEnv):
             raise InputTypeError(f"reset seed must be None, an int or a list of {n} ints, got {short_repr(seed)}")
         options = dict(options) if options else {}
         mask = options.pop("reset_mask", None)
-        if mask is None:
-            mask = np.ones(n, dtype=bool)
-        elif not isinstance(mask, np.ndarray) or mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
-            raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},) with a True entry")
+        mask = np.ones(n, dtype=bool) if mask is None else self._check_mask(mask, "options['reset_mask']")
         infos: dict[str, Any] = {}
         observations = [None] * n
         self._space.detach(*np.flatnonzero(mask).tolist())
@@ -174,6 +174,7 @@ class SpaceCaptureVectorEnv(VectorEnv):
             infos = self._add_info(infos, info, i)
         self._refresh()
         self._autoreset[mask] = False
+        self._parked[mask] = False
         self._ready = True
         for i in np.flatnonzero(mask).tolist():
             self._set_obs(i, observations[i])
@@ -184,7 +185,8 @@ class SpaceCaptureVectorEnv(VectorEnv):
         if not self._ready:
             raise RuntimeError("call reset() before step()")
         resetting = self._autoreset.copy()
-        live = np.flatnonzero(~resetting) if resetting.any() else self._every_env
+        idle = resetting | self._parked
+        live = np.flatnonzero(~idle) if idle.any() else self._every_env
         a = self._check_actions(actions, live)
         self._space.detach(*np.flatnonzero(resetting).tolist())  # finished episodes leave before the others move
         events: dict[int, tuple] = {}
@@ -205,7 +207,7 @@ class SpaceCaptureVectorEnv(VectorEnv):
             infos = {}
             if live.size:
                 rewards[live], terminated[live], truncated[live], infos = self._outcome(live, a[live], chord, events)
-        if reset_results:
+        if live.size != n:  # parked or reset rows: every info entry over all envs, theirs masked out or reset
             infos = self._merge_reset_infos(infos, live, reset_results)
             for i, (obs, _) in reset_results.items():
                 self._set_obs(i, obs)
@@ -234,6 +236,23 @@ class SpaceCaptureVectorEnv(VectorEnv):
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         return self.call(name)
+
+    def park(self, mask: np.ndarray) -> None:
+        """Envs of ``mask`` (bool, (num_envs,)) leave the physics until a reset names them (``reset_mask``).
+
+        Meant for an env whose episode ended: a parked env is neither stepped nor autoreset; its action is
+        ignored, its observation stays the last, its reward is 0, its flags False and its info entries masked.
+        """
+        mask = self._check_mask(mask, "park mask")
+        self._space.detach(*np.flatnonzero(mask).tolist())
+        self._parked |= mask
+        self._autoreset[mask] = False
+
+    def _check_mask(self, mask: Any, name: str) -> np.ndarray:
+        n = self.num_envs
+        if not isinstance(mask, np.ndarray) or mask.shape != (n,) or mask.dtype != np.bool_ or not mask.any():
+            raise ValueError(f"{name} must be a bool array of shape ({n},) with a True entry")
+        return mask.copy()
 
     def sub_env(self, i: int) -> SpaceCaptureEnv:
         """Env ``i`` itself, its time, step count and target brought up to date (for attribute reads and calls)."""
@@ -440,18 +459,18 @@ class SpaceCaptureVectorEnv(VectorEnv):
         n = self.num_envs
         out: dict[str, Any] = {}
         for key, value in infos.items():
-            if key.startswith("_"):
-                continue
-            full = np.zeros((n, *value.shape[1:]), dtype=value.dtype) if value.dtype != object else np.full(n, None)
-            full[live] = value
-            out[key] = full
-        for i, (_, info) in sorted(resets.items()):
-            out = self._add_info(out, info, i)
-        for key in [k for k in out if not k.startswith("_")]:
-            mask = np.zeros(n, dtype=bool)
-            mask[live] = True
-            mask[sorted(resets)] = [key in info for _, info in (resets[i] for i in sorted(resets))]
-            out["_" + key] = mask
+            if key[0] != "_":  # an empty object array holds None, as gymnasium's _add_info fills one
+                full = np.zeros((n, *value.shape[1:]), value.dtype) if value.dtype != object else np.empty(n, object)
+                full[live] = value
+                out[key] = full
+        for i in sorted(resets):
+            out = self._add_info(out, resets[i][1], i)
+        live_mask = np.zeros(n, dtype=bool)
+        live_mask[live] = True
+        for key in [k for k in out if k[0] != "_"]:
+            mask = out["_" + key] = live_mask.copy()  # a parked env reports nothing
+            for i, (_, info) in resets.items():
+                mask[i] = key in info
         return out
 
     def _set_obs(self, i: int, obs: Any) -> None:

@@ -128,7 +128,12 @@ def short_env_id():
 
     import spacecapture_env
 
-    gym.register(SHORT_ID, entry_point=spacecapture_env.ENTRY_POINT, kwargs={"scenario": "paper", "time_limit_s": 5.0})
+    gym.register(
+        SHORT_ID,
+        entry_point=spacecapture_env.ENTRY_POINT,
+        vector_entry_point=spacecapture_env.VECTOR_ENTRY_POINT,  # the evaluator's vectorized engine serves it
+        kwargs={"scenario": "paper", "time_limit_s": 5.0},
+    )
     yield SHORT_ID
     del gym.envs.registry[SHORT_ID]
 
@@ -151,6 +156,10 @@ def test_ray_backend_gives_the_local_backends_numbers(ray_cpu, tmp_path, short_e
     seeds = [1_000_000, 1_000_001]
     assert [(r["policy"], r["seeds"]) for r in on_ray["reports"]] == [("cpc", seeds), ("zero", seeds)]
     assert _without_wall_times(on_ray) == _without_wall_times(local)
+    # Both ran the vectorized engine (2 episodes, 2 rows); the single-env loop gives the same numbers.
+    assert main([*argv, "--jobs", "1", "--vec-envs", "1", "--out", str(tmp_path / "single")]) == 0
+    single = json.loads((tmp_path / "single" / "benchmark.json").read_text())
+    assert _without_wall_times(single) == _without_wall_times(local)
 
     def table(name: str) -> str:  # benchmark.md without its command line
         return (tmp_path / name / "benchmark.md").read_text().split("\n", 2)[2]
