@@ -43,7 +43,8 @@ def _nearest_existing(path: Path) -> Path:
 
 
 def _check_writable_under(path: Path, what: str) -> None:
-    base = _nearest_existing(path.parent if not path.exists() else path)
+    # The folder the file goes in (an existing file is overwritten by rename, so its folder is what matters).
+    base = _nearest_existing(path.parent)
     if not base.is_dir():
         raise ValueError(f"{what} {str(path)!r}: {str(base)!r} is a file, not a folder")
     if not os.access(base, os.W_OK | os.X_OK):

@@ -187,6 +187,8 @@ def test_output_paths_are_checked_before_the_run(tmp_path, capsys):
         check_output_dir(None, "--out")
     assert check_output_dir(tmp_path / "new" / "deeper", "--plot") == tmp_path / "new" / "deeper"
     assert not (tmp_path / "new").exists()  # checking creates nothing
+    # An existing report is overwritten (atomically, by the writer), not refused: re-running a command must work.
+    assert check_output_file(a_file, "--json") == a_file
     # The CLI refuses before any episode: a 100-episode run would otherwise fail only at its end.
     for extra in (["--json", str(a_file / "r.json")], ["--plot", str(a_file)], ["--video", str(a_file / "v.gif")]):
         with pytest.raises(SystemExit) as exc:
