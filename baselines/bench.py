@@ -6,8 +6,10 @@ Runs whole episodes (evaluation seeds 1 000 000 + i) and reports the median, 95t
 maximum of the wall time of ``predict`` alone and of ``env.step`` alone, timed in the same loop, and
 their ratio "decision / env step" (medians).  With ``--batch N`` (default 8; 0: none) cpc also
 serves N envs at once, ``predict`` on an (N, 12) batch, and the cost per row of that call is
-reported the same way.  Times are wall time on one core: on a busy machine compare only numbers of
-the same run.
+reported the same way.  The rows are served one after another, so a call's cost per row is the mean
+of its rows' decisions: compare it with the single decisions' mean, not their median (a few
+expensive decisions, many chord points tested, raise the mean).  Times are wall time on one core:
+on a busy machine compare only numbers of the same run.
 """
 
 from __future__ import annotations
@@ -93,6 +95,7 @@ def _summary(seconds: np.ndarray) -> dict[str, float]:
     ms = seconds * 1e3
     return {
         "median_ms": float(np.median(ms)),
+        "mean_ms": float(ms.mean()),
         "p95_ms": float(np.percentile(ms, 95)),
         "max_ms": float(ms.max()),
         "calls": len(ms),
@@ -119,7 +122,8 @@ def main(argv: list[str] | None = None) -> dict:
         ratio = p["median_ms"] / s["median_ms"]
         result["policies"][name] = {"predict": p, "env_step": s, "decision_per_env_step": ratio}
         print(
-            f"{name:>14}: median {p['median_ms']:.3f} ms, p95 {p['p95_ms']:.3f} ms, max {p['max_ms']:.3f} ms "
+            f"{name:>14}: median {p['median_ms']:.3f} ms, mean {p['mean_ms']:.3f} ms, p95 {p['p95_ms']:.3f} ms, "
+            f"max {p['max_ms']:.3f} ms "
             f"over {p['calls']} calls on {args.env}; env step median {s['median_ms']:.3f} ms, "
             f"p95 {s['p95_ms']:.3f} ms; {name} decision / env step = {ratio:.2f}"
         )

@@ -41,7 +41,6 @@ HORIZON_S = 300.0  # how far ahead the predicted line is classified
 CLASSIFY_STEP_S = 1.0
 _CLASSIFY_TIMES = np.arange(0.0, HORIZON_S, CLASSIFY_STEP_S)  # k·CLASSIFY_STEP_S, k = 0 … _CLASSIFY_SAMPLES − 1
 _CLASSIFY_SAMPLES = len(_CLASSIFY_TIMES)
-_DIAGONAL = np.diag_indices(3)
 
 # Rate mode: the planned base acceleration fed forward is ω0d's step-to-step change low-passed over this
 # time (the env's own base-loop time constant): raw, it carries the attitude readings' noise times 1/dt.
@@ -88,8 +87,7 @@ class CapturePolicy(Policy):
         self.rate_max = JOINT_RATE_MARGIN * min(k.limits.joint_rate_max)
         self.momentum_max = k.limits.wheel_momentum_max / planning.WHEEL_SAFETY_FACTOR
         self.filter = TargetKalmanFilter(self.dt, k.noise.camera_m, math.radians(k.noise.angle_deg))
-        self._joint_torque_max = np.array(k.limits.joint_torque_max)
-        self._joint_torque_min = -self._joint_torque_max
+        self._joint_torque_limits = tuple(float(t) for t in k.limits.joint_torque_max)  # N·m
         self._joint_rate_max = np.array(k.limits.joint_rate_max)
         self._dynamics: tuple[tuple[float, ...], np.ndarray, np.ndarray] | None = None  # (q, φ_k − φ_l, M(φ))
         self._workspace_radii = (self.vm.gws_radius, self.vm.cws_radius, self.vm.rws_radius)
@@ -148,7 +146,7 @@ class CapturePolicy(Policy):
         self.filter.update(r.target_position)
         self.steps += 1
         self.t += self.dt
-        q = (r.base_attitude, r.joint_angles[0], r.joint_angles[1])
+        q = (r.base_attitude, *r.joint_angles.tolist())
         mass = self.relative_mass_matrix(q)
         h_theta = mass[0, 1:]
         unsure = self.wait_for_estimate and self.filter.velocity_sigma > VELOCITY_SIGMA_TO_PLAN
@@ -180,8 +178,7 @@ class CapturePolicy(Policy):
             self.plan.t_left = t_left  # the committed Θ_bst stays on record while the arm tracks the target
         else:
             self._set_plan(goal, config, point, dexterity, t_left, feasible)
-        rel = p - r.end_effector
-        v_ed = planning.end_effector_velocity(rel, v, t_left, gain)
+        v_ed = planning.end_effector_velocity(p - r.end_effector, v, t_left, gain)
         turn_time = min(t_left, EARLY_TURN_TIME_S) if self.arrive_early else t_left
         omega0_d = planning.base_rate(goal, r.base_attitude, turn_time, gain) if goal is not None else 0.0
         self._attitude_error = None if goal is None else wrap_angle(goal - r.base_attitude)
@@ -197,7 +194,7 @@ class CapturePolicy(Policy):
             rates = gain * (config - r.joint_angles) / t_left
         if self.arrive_early and not self.terminal:
             error = config - r.joint_angles  # unwrapped: the straight joint path stays inside ±170°
-            largest = float(np.max(np.abs(error)))
+            largest = max(abs(e) for e in error.tolist())  # = np.max(np.abs(error)), fewer calls
             if largest > APPROACH_SWITCH_RAD:
                 rates = gain * self.rate_max * error / largest  # both joints arrive together, as soon as they can
         rates = planning.limit_joint_rates(rates, self.rate_max, h_theta, self.momentum_max)  # eqs 47–51
@@ -282,7 +279,8 @@ class CapturePolicy(Policy):
         """Seconds the arm needs to get to ``config`` at its planned joint speed (with margin)."""
         if config is None:
             return 0.0
-        travel = float(max(abs(wrap_angle(a - b)) for a, b in zip(config, r.joint_angles, strict=True)))
+        (c1, c2), (a1, a2) = config.tolist(), r.joint_angles.tolist()  # Python floats: the same operations
+        travel = max(abs(wrap_angle(c1 - a1)), abs(wrap_angle(c2 - a2)))
         return MOTION_TIME_MARGIN * travel / self.rate_max
 
     def rate_action(
@@ -327,14 +325,17 @@ class CapturePolicy(Policy):
                 rates_d = rates_d / excess
                 self.replans += 1
                 self.plan.replans = self.replans
-        kd = mass.diagonal()[1:] / JOINT_TIME_CONSTANT_S
-        joint_d = r.joint_angles + rates_d * self.dt  # eq 52
-        tau_m = JOINT_KP * (joint_d - r.joint_angles) + kd * (rates_d - r.joint_rates)
-        torque_max = self._joint_torque_max
-        tau_m = np.minimum(np.maximum(tau_m, self._joint_torque_min), torque_max)
+        # Per joint in Python floats: the same operations as on the 2-vectors, without their calls.
+        angles, planned, measured = r.joint_angles.tolist(), rates_d.tolist(), r.joint_rates.tolist()
+        tau_m = []
+        for j, torque_max in enumerate(self._joint_torque_limits):
+            kd = float(mass[j + 1, j + 1]) / JOINT_TIME_CONSTANT_S
+            joint_d = angles[j] + planned[j] * self.dt  # eq 52
+            tau = JOINT_KP * (joint_d - angles[j]) + kd * (planned[j] - measured[j])
+            tau_m.append(min(max(tau, -torque_max), torque_max))
         if not self.uses_wheel:
             self._planned_attitude = None
-            return np.array([0.0, *(tau_m / torque_max)])
+            return np.array([0.0, *(t / m for t, m in zip(tau_m, self._joint_torque_limits, strict=True))])
 
         kd0 = mass[0, 0] / BASE_TIME_CONSTANT_S
         attitude_d = r.base_attitude + omega0_d * self.dt  # eq 41
@@ -357,11 +358,12 @@ class CapturePolicy(Policy):
             else:
                 bound = math.copysign(tau_max, slope)
                 scale = min(max((bound - base) / slope, 0.0), 1.0)
-        tau_m = tau_m * scale
+        tau_m = [t * scale for t in tau_m]
         tau_b = pd + ff_none + scale * (ff_full - ff_none)
         self._omega0_d_prev = omega0_d
         self._planned_attitude = attitude_d
-        return np.array([min(max(tau_b / tau_max, -1.0), 1.0), *(tau_m / torque_max)])
+        arm = (t / m for t, m in zip(tau_m, self._joint_torque_limits, strict=True))
+        return np.array([min(max(tau_b / tau_max, -1.0), 1.0), *arm])
 
     # --- the model's dynamics, once per decision ---------------------------------------------
     def relative_mass_matrix(self, q: tuple[float, float, float]) -> np.ndarray:
@@ -373,7 +375,7 @@ class CapturePolicy(Policy):
         phi = REL_TO_ABS @ np.asarray(q, dtype=float)
         diff = phi[:, None] - phi[None, :]
         mm = model.coupling * np.cos(diff)
-        mm[_DIAGONAL] += model.body_inertias
+        mm.reshape(-1)[::4] += model.body_inertias  # its diagonal: mm is a new 3×3 array, reshape is a view
         self._dynamics = (tuple(q), diff, mm)
         locked = mm.copy()
         locked[0, 0] += self.model.rotor_inertia

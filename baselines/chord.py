@@ -92,14 +92,17 @@ class ChordCandidates:
     ) -> tuple[np.ndarray, np.ndarray, float, float, int] | None:
         """:meth:`best` for the feasible points from index ``first`` on (``feasible`` of them)."""
         _, ranked, _, values = self._ranking
-        order = ranked if first == 0 else [i for i in ranked if i >= first]  # most dexterous first
+        # The feasible points, most dexterous first, taken from the ranking only as far as they are asked for.
+        later = iter(ranked) if first == 0 else (i for i in ranked if i >= first)
+        order = list(itertools.islice(later, ADMISSIBLE_BLOCK + 1))
         if admissible is None:
             top = values[order[0]]
-            if prefer is None:
-                return self._answer_at(min(j for j in order if values[j] == top), feasible)  # first of equals
+            ordered = itertools.chain(order, later)
+            if prefer is None:  # the first of equals: they lead the order
+                return self._answer_at(min(itertools.takewhile(lambda j: values[j] == top, ordered)), feasible)
             # Among the points within TIE_BAND of the best D, the one nearest ``prefer`` (first of equals).
             threshold = (1.0 - TIE_BAND) * top
-            near_best = sorted(itertools.takewhile(lambda j: values[j] >= threshold, order))
+            near_best = sorted(itertools.takewhile(lambda j: values[j] >= threshold, ordered))
             i = near_best[0] if len(near_best) == 1 else self._nearest(near_best, prefer)
             return self._answer_at(i, feasible)
         # Test the most dexterous points first, a block at a time: the check is costly, and the first
@@ -109,6 +112,8 @@ class ChordCandidates:
         start = 0
         while start < feasible:
             end = start + ADMISSIBLE_BLOCK
+            if not numpy_order and len(order) <= end:
+                order.extend(itertools.islice(later, end + 1 - len(order)))
             if not numpy_order and end < feasible and values[order[end - 1]] == values[order[end]]:
                 mask = self.ok.copy()
                 mask[:first] = False
@@ -168,14 +173,11 @@ class ChordCandidates:
         return near if len(near) == 1 else self._by_gap(near, prefer)
 
     def _answer_at(self, i: int, feasible: int) -> tuple[np.ndarray, np.ndarray, float, float, int]:
-        t1, t2 = self.t1, self.t2
-        return (
-            np.array([t1[i], t2[i]]),
-            self.points[i],
-            float(self.dexterity[i]),
-            float(self.s_values[i] / self.speed),
-            feasible,
-        )
+        if self._joint_lists is None:
+            self._joint_lists = (self.t1.tolist(), self.t2.tolist())
+        t1, t2 = self._joint_lists
+        _, _, s_list, values = self._ranking  # built: only the ranked search answers here
+        return np.array([t1[i], t2[i]]), self.points[i], values[i], s_list[i] / self.speed, feasible
 
     def best_by_arrays(
         self, earliest_s: float = 0.0, prefer: np.ndarray | None = None, admissible: AdmissibleMemo | None = None
@@ -212,7 +214,7 @@ class ChordCandidates:
         """
         if self._ranking is None:
             values = self.dexterity.tolist()
-            ok_index = np.flatnonzero(self.ok).tolist()
+            ok_index = self.ok.nonzero()[0].tolist()  # = np.flatnonzero (ok is 1-D)
             s_list = self.s_values.tolist()
             # The grid is k·step + start (monotone in k) but for its last point, set to the chord's end.
             ascending = len(s_list) < 2 or (s_list[1] >= s_list[0] and s_list[-1] >= s_list[-2])
@@ -268,8 +270,9 @@ class AdmissibleMemo:
         if todo:
             if self._columns is None:
                 c = self.candidates
-                self._columns = np.stack((c.t1, c.t2, c.s_values))
-            t1, t2, s = self._columns[:, todo]
+                self._columns = columns = np.empty((3, len(c.t1)))  # as np.stack, without its overhead
+                columns[0], columns[1], columns[2] = c.t1, c.t2, c.s_values
+            t1, t2, s = self._columns.take(todo, axis=1)  # = [:, todo], with less overhead
             verdicts.update(zip(todo, self.check(t1, t2, s).tolist(), strict=True))
         return [verdicts[i] for i in index]
 
@@ -316,7 +319,8 @@ def chord_candidates(
         return None
     direction = velocity / speed
     b0 = vm.b0_hat
-    centre = b0 * np.array([math.cos(base_attitude), math.sin(base_attitude)])  # vm.cws_center
+    centre_x, centre_y = b0 * math.cos(base_attitude), b0 * math.sin(base_attitude)
+    centre = np.array([centre_x, centre_y])  # vm.cws_center
     l1, l2 = vm.L1_hat, vm.L2_hat
     chord = line_chord(point, direction, centre, l1 + l2)
     if chord is None:
@@ -328,11 +332,17 @@ def chord_candidates(
     shrink = 1.0 - 1e-9  # keep the endpoints strictly inside the CWS (IK of a boundary point is singular)
     mid = 0.5 * (s_lo + s_hi)
     s_values = _linspace(mid - shrink * (mid - s_lo), mid + shrink * (s_hi - mid), n_points)
-    points = np.multiply.outer(s_values, direction)  # = point[None, :] + direction[None, :] * s_values[:, None]
-    points += point
+    # points = point[None, :] + direction[None, :] * s_values[:, None], one coordinate at a time (fewer calls)
+    (d_x, d_y), (p_x, p_y) = direction.tolist(), point.tolist()
+    x = s_values * d_x
+    x += p_x
+    y = s_values * d_y
+    y += p_y
+    points = np.empty((len(s_values), 2))
+    points[:, 0], points[:, 1] = x, y
     # vm.inverse_kinematics_batch(points, base_attitude, elbow_sign), by the same operations:
-    rel_x = points[:, 0] - centre[0]
-    rel_y = points[:, 1] - centre[1]
+    rel_x = x - centre_x
+    rel_y = y - centre_y
     r2 = rel_x * rel_x
     r2 += rel_y * rel_y
     c2 = r2 - l1 * l1
@@ -349,7 +359,12 @@ def chord_candidates(
     phi += np.pi
     t1 = phi % (2.0 * np.pi)
     t1 -= np.pi
-    ok &= (t1 >= joint_min[0]) & (t1 <= joint_max[0]) & (t2 >= joint_min[1]) & (t2 <= joint_max[1])
+    ok &= (t1 >= joint_min[0]) & (t1 <= joint_max[0])
+    # θ2 = ±arccos(·) lies in [0, π] (elbow up) or [−π, 0]: a limit beyond that side cannot drop a point.
+    if elbow_sign < 0 or joint_min[1] > 0.0:
+        ok &= t2 >= joint_min[1]
+    if elbow_sign >= 0 or joint_max[1] < 0.0:
+        ok &= t2 <= joint_max[1]
     # vm.dexterity_batch(t2), reusing sin θ2 and cos θ2:
     frob = 2.0 * l1 * l2 * cos2
     frob += l1 * l1 + 2.0 * l2 * l2

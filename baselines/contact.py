@@ -12,15 +12,18 @@ come from the free-floating model (CoM fixed at the origin).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from spacecapture_env.dynamics import FreeFloatingModel
 from spacecapture_env.params import RobotParams
 
-from .clearance import _point_segment_distances
+from .clearance import EDGE_MARGIN_M, _arm_point_weights, _point_segment_distances
 
 CONTACT_SAMPLE_M = 0.05  # target travel between two contact tests (m)
 MAX_CONTACT_SAMPLES = 2000  # bounds the cost of one test of a slow target
+REACH_MARGIN_M = 1e-6  # a sample this much beyond the robot's reach plus the clearance is not measured
 
 
 def robot_outline(
@@ -38,6 +41,67 @@ def robot_outline(
     joint2 = com[..., 1, :] + params.com_to_next[0] * u[..., 1, :]
     wrist = com[..., 2, :] + (params.com_to_next[1] - params.gripper_length) * u[..., 2, :]
     return base, joint1, joint2, wrist
+
+
+def wrist_clears_path_end(
+    model: FreeFloatingModel,
+    params: RobotParams,
+    attitude: float,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    capture_s: np.ndarray,
+    path_start: np.ndarray,
+    direction: np.ndarray,
+    clearance: float,
+    stretch_m: float,
+) -> np.ndarray:
+    """Mask of configurations whose wrist stays ``clearance`` (m) from the path's stretch before its capture point.
+
+    Candidate i captures at path parameter ``capture_s[i]`` (m from ``path_start`` along the unit
+    ``direction``); the stretch is [capture_s[i] − ``stretch_m``, capture_s[i]], cut at the path's start.
+    The wrist comes from the links' weights in scalar arithmetic; a gap within
+    :data:`~baselines.clearance.EDGE_MARGIN_M` of the clearance sends the question to
+    :func:`_wrist_clears_path_end_by_outline` (the reference), so the verdicts are exactly its own.
+    """
+    w20, w21, w22 = _arm_point_weights(model, params.gripper_length)[2]
+    dx, dy = float(direction[0]), float(direction[1])
+    c0, s0 = math.cos(attitude), math.sin(attitude)
+    base_x, base_y = w20 * c0 - float(path_start[0]), w20 * s0 - float(path_start[1])
+    clear = []
+    for th1, th2, s in zip(t1.tolist(), t2.tolist(), capture_s.tolist(), strict=True):
+        a1 = attitude + th1
+        a2 = a1 + th2
+        x = base_x + w21 * math.cos(a1) + w22 * math.cos(a2)  # wrist less the path's start
+        y = base_y + w21 * math.sin(a1) + w22 * math.sin(a2)
+        along, across = x * dx + y * dy, y * dx - x * dy
+        start = s - stretch_m if s - stretch_m > 0.0 else 0.0
+        nearest = min(max(along, start), s)  # np.clip's order: an empty stretch gives s
+        gap = math.hypot(along - nearest, across)
+        if -EDGE_MARGIN_M <= gap - clearance <= EDGE_MARGIN_M:
+            args = (model, params, attitude, t1, t2, capture_s, path_start, direction, clearance, stretch_m)
+            return _wrist_clears_path_end_by_outline(*args)
+        clear.append(gap > clearance)
+    return np.array(clear, dtype=bool)
+
+
+def _wrist_clears_path_end_by_outline(
+    model: FreeFloatingModel,
+    params: RobotParams,
+    attitude: float,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    capture_s: np.ndarray,
+    path_start: np.ndarray,
+    direction: np.ndarray,
+    clearance: float,
+    stretch_m: float,
+) -> np.ndarray:
+    """:func:`wrist_clears_path_end` with the wrist of :func:`robot_outline` (its reference, and its fallback)."""
+    wrist = robot_outline(model, params, np.full(len(t1), attitude), t1, t2)[3]
+    along = (wrist - path_start) @ direction  # m along the path from its predicted start
+    across = (wrist - path_start) @ np.array([-direction[1], direction[0]])
+    nearest = np.clip(along, np.maximum(capture_s - stretch_m, 0.0), capture_s)
+    return np.hypot(along - nearest, across) > clearance
 
 
 def box_distances(points: np.ndarray, centres: np.ndarray, attitudes: np.ndarray, half_size: float) -> np.ndarray:
@@ -70,7 +134,137 @@ def contact_free_capture(
     target (at ``path_start``, moving at ``velocity``) must stay ``clearance`` (m, surface to axis) from the
     base box and from links 1 and 2 (less the gripper) until it is within ``clearance + gripper_length`` of
     the capture point, where the gripper takes it.
+
+    The verdicts are those of :func:`_contact_free_capture_every_sample`, found with less work: samples
+    beyond the robot's reach are skipped, the rest are measured with the links' own directions and
+    lengths, and a candidate with a distance within :data:`~baselines.clearance.EDGE_MARGIN_M` of the
+    clearance is measured the plain way.
     """
+    speed = math.sqrt(float(velocity @ velocity))  # = np.linalg.norm (the same dot product)
+    n = len(t1)
+    if speed <= 0.0 or n == 0:
+        return np.zeros(n, bool)
+    plain = (model, params, attitude_now, attitude_goal, joints_now, t1, t2, capture_s, path_start, velocity)
+    plain += (arm_travel_s, clearance)
+    capture, travel = capture_s.tolist(), arm_travel_s.tolist()
+    (vx, vy), (px, py), (j0, j1) = velocity.tolist(), path_start.tolist(), joints_now.tolist()
+    first_joint, second_joint = t1.tolist(), t2.tolist()
+    scalars = (speed, vx, vy, px, py, attitude_now, attitude_goal, j0, j1)
+    if not all(map(math.isfinite, (*scalars, *capture, *travel, *first_joint, *second_joint))):
+        # A NaN or an infinity: the plain computation says what it makes of it.
+        return _contact_free_capture_every_sample(*plain)
+    # The plain computation's samples are times k·step_s, k < K; candidate i tests the first tested[i] of them
+    # (reach k·step_s·speed grows with k).  Both counts are found by the same floating-point operations.
+    step_s = CONTACT_SAMPLE_M / speed
+    horizon = max(max(capture) / speed, 0.0)
+    samples = min(math.ceil((horizon + step_s) / step_s), MAX_CONTACT_SAMPLES)  # len(np.arange(...))
+    tested = [_tested_samples(s - clearance - params.gripper_length, step_s, speed, samples) for s in capture]
+    # A sample farther from the CoM than any point of the robot reaches, plus the clearance, touches nothing:
+    # only the samples between the line's entry into and exit from that circle (one more each side) are measured.
+    reach, weights, lengths = _outline_weights(model, params)
+    radius = reach + clearance + REACH_MARGIN_M
+    half_b, c = px * vx + py * vy, px * px + py * py - radius * radius
+    disc = half_b * half_b - speed * speed * c
+    if disc < 0.0:
+        return np.ones(n, bool)
+    root = math.sqrt(disc)
+    lo = max(math.floor((-half_b - root) / (speed * speed) / step_s) - 1, 0)
+    hi = min(math.ceil((-half_b + root) / (speed * speed) / step_s) + 2, max(tested))
+    if hi <= lo:
+        return np.ones(n, bool)
+    m = hi - lo
+    times = _SAMPLE_INDEX[lo:hi] * step_s
+    target = times * complex(vx, vy)
+    target += complex(px, py)
+    # Absolute angles φ0, φ1, φ2 (3×n×m) of the base turning and the joints moving straight in joint space;
+    # the fractions of the way (arm, then base) are min(t / duration, 1).
+    durations = [max(a, 1e-9) for a in travel] + [max(s / speed, 1e-9) for s in capture]
+    fraction = np.minimum(times / np.array(durations)[:, None], 1.0)
+    d1 = [a - j0 for a in first_joint]
+    d12 = [a + b - j1 for a, b in zip(d1, second_joint, strict=True)]
+    phi = fraction[:n] * np.array([[0.0] * n, d1, d12])[:, :, None]
+    phi += fraction[n:] * (attitude_goal - attitude_now)
+    phi += np.array([attitude_now, attitude_now + j0, attitude_now + j0 + j1])[:, None, None]
+    unit = np.empty((3, n, m), complex)  # u(φ) as complex numbers
+    np.cos(phi, out=unit.real)
+    np.sin(phi, out=unit.imag)
+    # From the base centre, joint 1 and joint 2 to the target, in the frames of the base, link 1 and link 2.
+    local = target - (weights @ unit.reshape(3, -1)).reshape(3, n, m)
+    local *= np.conj(unit)
+    # The base box: the distance of the part of (|x|, |y|) beyond its half size.
+    box = np.abs(local[0].view(np.float64))
+    box -= params.base_half_size
+    gap = np.abs(np.maximum(box, 0.0, out=box).view(complex))
+    # Links 1 and 2 (less the gripper): the distance to the nearest point of [0, length] along each.
+    along = local[1:].real
+    along -= np.minimum(np.maximum(along, 0.0), lengths)
+    links = np.abs(local[1:])
+    np.minimum(gap, links[0], out=gap)
+    np.minimum(gap, links[1], out=gap)
+    free, unsure = [], False
+    for row, k in zip(gap.tolist(), tested, strict=True):
+        nearest = min(row[: k - lo]) if k > lo else math.inf
+        free.append(nearest > clearance)
+        unsure = unsure or -EDGE_MARGIN_M <= nearest - clearance <= EDGE_MARGIN_M
+    if unsure:  # a distance too near the clearance to call: the plain computation decides them all
+        return _contact_free_capture_every_sample(*plain)
+    return np.array(free, dtype=bool)
+
+
+def _tested_samples(limit: float, step_s: float, speed: float, samples: int) -> int:
+    """How many of the samples k·step_s, k < ``samples``, have k·step_s·speed < ``limit`` (finite)."""
+    k = min(max(math.ceil(limit / (step_s * speed)), 0), samples)  # near the answer; then exactly
+    while k > 0 and (k - 1) * step_s * speed >= limit:
+        k -= 1
+    while k < samples and k * step_s * speed < limit:
+        k += 1
+    return k
+
+
+_SAMPLE_INDEX = np.arange(MAX_CONTACT_SAMPLES, dtype=float)
+_OUTLINE: dict[int, tuple[FreeFloatingModel, RobotParams, tuple[float, np.ndarray, np.ndarray]]] = {}
+
+
+def _outline_weights(model: FreeFloatingModel, params: RobotParams) -> tuple[float, np.ndarray, np.ndarray]:
+    """(reach (m), W (3×3, complex), link lengths (2×1×1, m)): base centre, joint 1, joint 2 are Σ_k W[j, k]·u(φ_k).
+
+    ``reach`` bounds the distance from the CoM of every point of the base box and of links 1–2 (less the
+    gripper) in any configuration; link 1 runs from joint 1 along u(φ1), link 2 from joint 2 along u(φ2).
+    """
+    entry = _OUTLINE.get(id(model))
+    if entry is not None and entry[0] is model and entry[1] is params:
+        return entry[2]
+    com = np.asarray(model.com_coeffs, dtype=float)  # base centre, link 1 CoM, link 2 CoM
+    weights = np.stack([com[0], com[0], com[1]])
+    weights[1, 0] += params.base_to_joint1
+    weights[2, 1] += params.com_to_next[0]
+    wrist = com[2].copy()
+    wrist[2] += params.com_to_next[1] - params.gripper_length
+    bounds = np.abs(np.vstack([weights, wrist])).sum(axis=1)  # |Σ_k W[j, k]·u(φ_k)| ≤ Σ_k |W[j, k]|
+    reach = float(max(bounds[0] + math.sqrt(2.0) * params.base_half_size, *bounds[1:]))
+    lengths = np.array([params.joint_to_com[0] + params.com_to_next[0], params.joint_to_com[1] + params.com_to_next[1]])
+    lengths[1] -= params.gripper_length
+    if len(_OUTLINE) > 64:
+        _OUTLINE.clear()
+    _OUTLINE[id(model)] = (model, params, (reach, weights.astype(complex), lengths[:, None, None]))
+    return _OUTLINE[id(model)][2]
+
+
+def _contact_free_capture_every_sample(
+    model: FreeFloatingModel,
+    params: RobotParams,
+    attitude_now: float,
+    attitude_goal: float,
+    joints_now: np.ndarray,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    capture_s: np.ndarray,
+    path_start: np.ndarray,
+    velocity: np.ndarray,
+    arm_travel_s: np.ndarray,
+    clearance: float,
+) -> np.ndarray:
+    """:func:`contact_free_capture` on every sample by the plain formulas (its reference, and its fallback)."""
     speed = float(np.linalg.norm(velocity))
     n = len(t1)
     if speed <= 0.0 or n == 0:

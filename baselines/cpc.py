@@ -92,6 +92,7 @@ class CPCPolicy(CapturePolicy):
         for key, on in self.additions.items():
             setattr(self, key, on)
         super().__init__(knowledge)
+        self._joint_limits = (knowledge.limits.joint_angle_min, knowledge.limits.joint_angle_max)  # rad, built once
 
     def reset(self) -> None:
         super().reset()
@@ -104,9 +105,8 @@ class CPCPolicy(CapturePolicy):
         return planning.rendezvous_attitude(p, v)[0]  # eqs 27–28
 
     def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
-        lim = self.knowledge.limits
         elbow = 1.0 if r.joint_angles[1] >= 0 else -1.0
-        args = (self.vm, attitude, p, v, elbow, lim.joint_angle_min, lim.joint_angle_max)
+        args = (self.vm, attitude, p, v, elbow, *self._joint_limits)
         prefer = self.preferred_configuration(r)
         self.evading = False
         self._path = (p, v)
@@ -163,14 +163,11 @@ class CPCPolicy(CapturePolicy):
         params = self.knowledge.params
         contact_m = self.knowledge.target_radius + params.link_radius  # target centre to link axis at contact
         clearance = contact_m + TIP_FIRST_MARGIN_M
-        reach = contact_m + ARM_CLEARANCE_MARGIN_M + params.gripper_length  # what avoid_arm_in_path leaves out
+        stretch = contact_m + ARM_CLEARANCE_MARGIN_M + params.gripper_length  # what avoid_arm_in_path leaves out
 
         def tip_first(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
-            wrist = contact.robot_outline(self.model, params, np.full(len(t1), attitude), t1, t2)[3]
-            along = (wrist - p) @ direction  # m along the path from its predicted start
-            across = (wrist - p) @ np.array([-direction[1], direction[0]])
-            nearest = np.clip(along, np.maximum(s - reach, 0.0), s)
-            return np.hypot(along - nearest, across) > clearance
+            args = (self.model, params, attitude, t1, t2, s, p, direction, clearance, stretch)
+            return contact.wrist_clears_path_end(*args)
 
         return tip_first
 
@@ -184,20 +181,27 @@ class CPCPolicy(CapturePolicy):
         clearance = self.knowledge.target_radius + params.link_radius + ARM_CLEARANCE_MARGIN_M
         joints = np.asarray(r.joint_angles, dtype=np.float64)
 
+        j0, j1 = joints.tolist()
+        attitude_goal = r.base_attitude + wrap_angle(attitude - r.base_attitude)
+
         def reached_before_contact(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
-            travel = np.maximum(np.abs(wrap_angle(t1 - joints[0])), np.abs(wrap_angle(t2 - joints[1])))
+            # The arm's travel time, in Python floats (the same operations as on the arrays, fewer calls).
+            travel = [
+                MOTION_TIME_MARGIN * max(abs(wrap_angle(a - j0)), abs(wrap_angle(b - j1))) / self.rate_max
+                for a, b in zip(t1.tolist(), t2.tolist(), strict=True)
+            ]
             return contact.contact_free_capture(
                 self.model,
                 params,
                 r.base_attitude,
-                r.base_attitude + wrap_angle(attitude - r.base_attitude),
+                attitude_goal,
                 joints,
                 t1,
                 t2,
                 s,
                 p,
                 v,
-                MOTION_TIME_MARGIN * travel / self.rate_max,
+                np.array(travel),
                 clearance,
             )
 
@@ -252,10 +256,14 @@ def _all_of(checks: list[Admissible]) -> Admissible | None:
     def every(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
         keep = np.array(checks[0](t1, t2, s), dtype=bool)  # a copy: it is written below
         for check in checks[1:]:
-            alive = np.flatnonzero(keep)
-            if alive.size == 0:
+            kept = keep.tolist()
+            if all(kept):  # mostly: the next check sees the same points, no need to pick them out
+                keep = np.array(check(t1, t2, s), dtype=bool)
+                continue
+            alive = [i for i, k in enumerate(kept) if k]
+            if not alive:
                 break
-            keep[alive] = check(t1[alive], t2[alive], s[alive])
+            keep[alive] = check(t1.take(alive), t2.take(alive), s.take(alive))
         return keep
 
     return every

@@ -110,7 +110,8 @@ def end_effector_velocity(
     target_rel: np.ndarray, target_velocity: np.ndarray, t_left: float, gain: float
 ) -> np.ndarray:
     """v_ed = K_p·Δp/t_left + K_t·v_t (eq 36) with both gains the ramped ``gain`` (eqs 37–38)."""
-    return gain * (target_rel / t_left + target_velocity)
+    (dx, dy), (vx, vy) = target_rel.tolist(), target_velocity.tolist()  # per axis: the same operations, fewer calls
+    return np.array([gain * (dx / t_left + vx), gain * (dy / t_left + vy)])
 
 
 def base_rate(attitude_goal: float, attitude: float, t_left: float, gain: float) -> float:

@@ -35,6 +35,16 @@ from .kinematics import VirtualManipulator
 
 DEFAULT_ACCEL_NOISE = 2e-4  # m/s² (white acceleration spectral level, per axis)
 VELOCITY_SIGMA_FLOOR = 1e-6  # m/s: keeps log10 finite for a noise-free camera
+_EYE2 = np.eye(2)
+
+try:  # np.linalg.inv's own kernel without its argument checks (the innovation covariance is 2×2 positive definite)
+    from numpy.linalg import _umath_linalg
+
+    def _inverse(matrix: np.ndarray) -> np.ndarray:
+        return _umath_linalg.inv(matrix, signature="d->d")
+
+except ImportError:  # pragma: no cover - another numpy layout
+    _inverse = np.linalg.inv
 
 
 class TargetKalmanFilter:
@@ -73,8 +83,8 @@ class TargetKalmanFilter:
             return
         x = self.F @ self.x
         p = self.F @ self.P @ self.F.T + self.Q
-        s = p[:2, :2] + np.eye(2) * r_var
-        k = p[:, :2] @ np.linalg.inv(s)
+        s = p[:2, :2] + _EYE2 * r_var
+        k = p[:, :2] @ _inverse(s)
         self.x = x + k @ (z - x[:2])
         self.P = p - k @ p[:2, :]
         self.updates += 1
@@ -108,15 +118,16 @@ class Reading:
 
 def decode(obs: np.ndarray, vm: VirtualManipulator, wheel_momentum_max: float) -> Reading:
     """Measured state from a 12-entry observation (see the env's Observation Space table)."""
-    o = np.asarray(obs, dtype=float)
+    o = np.asarray(obs, dtype=float).tolist()  # Python floats: the same operations, fewer calls
     th0 = math.atan2(o[1], o[0])
     th1 = math.atan2(o[4], o[3])
     th2 = math.atan2(o[6], o[5])
     ee = vm.end_effector(th0, (th1, th2))
+    ee_x, ee_y = ee.tolist()
     hand = th0 + th1 + th2
     c, s = math.cos(hand), math.sin(hand)
-    target = ee + np.array([c * o[10] - s * o[11], s * o[10] + c * o[11]])
-    return Reading(th0, float(o[2]), np.array([th1, th2]), o[7:9].copy(), float(o[9]) * wheel_momentum_max, ee, target)
+    target = np.array([ee_x + (c * o[10] - s * o[11]), ee_y + (s * o[10] + c * o[11])])
+    return Reading(th0, o[2], np.array([th1, th2]), np.array(o[7:9]), o[9] * wheel_momentum_max, ee, target)
 
 
 ESTIMATE_NAMES = (
