@@ -37,6 +37,8 @@ APPROACH_SWITCH_RAD = math.radians(10.0)  # arrive_early hands the arm over to e
 EARLY_TURN_TIME_S = 5.0  # arrive_early: the base closes its attitude error with this time constant (not t_left)
 MOTION_TIME_MARGIN = 1.5  # a chord point is feasible if the target reaches it after 1.5× the arm's travel time
 NO_POINT_T_LEFT_S = 10.0 * planning.T_LEFT_FLOOR_S  # eq 39's t_left while no capture point is feasible yet
+TERMINAL_INTEGRAL_S = 4.0  # terminal_integral: the tracker's integral time (v_ed += ∫gap dt / this)
+TERMINAL_INTEGRAL_BAND_M = 0.03  # terminal_integral: the gap is integrated only this near the target
 HORIZON_S = 300.0  # how far ahead the predicted line is classified
 CLASSIFY_STEP_S = 1.0
 _CLASSIFY_TIMES = np.arange(0.0, HORIZON_S, CLASSIFY_STEP_S)  # k·CLASSIFY_STEP_S, k = 0 … _CLASSIFY_SAMPLES − 1
@@ -77,6 +79,8 @@ class CapturePolicy(Policy):
     rate_lead = True  # rate mode: ω0d led by the lag of the env's base-rate loop
     tip_first = False  # drop capture points the target reaches past the wrist (cpc's switch)
     arrive_early = False  # far from Θ_bst: joints straight at the rate limit, base on a short time constant
+    terminal_integral = False  # integral action in the terminal tracker (cpc's switch)
+    _in_limit_travel = False  # time travel along the in-limit joint path (while both_elbows times the other branch)
 
     def __init__(self, knowledge: RobotKnowledge) -> None:
         super().__init__(knowledge)
@@ -107,6 +111,7 @@ class CapturePolicy(Policy):
         self._rates_prev = np.zeros(2)
         self._arm_momentum_prev = 0.0
         self._base_accel = 0.0
+        self._rel_integral = np.zeros(2)  # terminal_integral: ∫ (target − hand) dt near the target (m·s)
 
     # --- hooks for the variants ---------------------------------------------------------
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
@@ -178,7 +183,15 @@ class CapturePolicy(Policy):
             self.plan.t_left = t_left  # the committed Θ_bst stays on record while the arm tracks the target
         else:
             self._set_plan(goal, config, point, dexterity, t_left, feasible)
-        v_ed = planning.end_effector_velocity(p - r.end_effector, v, t_left, gain)
+        rel = p - r.end_effector
+        v_ed = planning.end_effector_velocity(rel, v, t_left, gain)
+        if self.terminal_integral and self.terminal:
+            # PI tracker: the hand's persistent velocity deficit (joint-loop lag, the filter's lag on a turning
+            # target) leaves the 2 s tracker T·δ short of the target; the integral of the gap, taken once the
+            # hand is within TERMINAL_INTEGRAL_BAND_M, removes it.
+            if math.sqrt(float(rel @ rel)) < TERMINAL_INTEGRAL_BAND_M:
+                self._rel_integral = self._rel_integral + rel * self.dt
+            v_ed = v_ed + gain * self._rel_integral / TERMINAL_INTEGRAL_S
         turn_time = min(t_left, EARLY_TURN_TIME_S) if self.arrive_early else t_left
         omega0_d = planning.base_rate(goal, r.base_attitude, turn_time, gain) if goal is not None else 0.0
         self._attitude_error = None if goal is None else wrap_angle(goal - r.base_attitude)
@@ -280,7 +293,10 @@ class CapturePolicy(Policy):
         if config is None:
             return 0.0
         (c1, c2), (a1, a2) = config.tolist(), r.joint_angles.tolist()  # Python floats: the same operations
-        travel = max(abs(wrap_angle(c1 - a1)), abs(wrap_angle(c2 - a2)))
+        if self._in_limit_travel:  # the straight joint path inside the limits, never through ±180°
+            travel = max(abs(c1 - a1), abs(c2 - a2))
+        else:
+            travel = max(abs(wrap_angle(c1 - a1)), abs(wrap_angle(c2 - a2)))
         return MOTION_TIME_MARGIN * travel / self.rate_max
 
     def rate_action(

@@ -62,6 +62,10 @@ ADDITIONS: dict[str, str] = {
     "arm_momentum_slew": "the arm's momentum H_Θ·Θ̇d changes no faster than the wheel's torque can absorb",
     "arm_torque_cut": "the arm's torques cut to what the wheel can cancel (feed-forward within the wheel's torque)",
     "rate_lead": "rate mode: ω0d led by the env's base-rate loop lag (planned acceleration and the arm's reaction)",
+    "terminal_integral": "the terminal tracker gets integral action on the gap within 3 cm (integral time 4 s), "
+    "so that the hand's persistent velocity deficit cannot hold it just outside ε_p",
+    "both_elbows": "when the arm's elbow branch has no capture point that is clear and reached in time, the "
+    "other branch (θ2 of the other sign, the same dexterity) is searched and taken if it has one",
 }
 CPC_DEFAULTS: dict[str, bool] = dict.fromkeys(ADDITIONS, True)  # "cpc": every addition
 PAPER_DEFAULTS: dict[str, bool] = dict.fromkeys(ADDITIONS, False)  # "cpc-paper": none
@@ -100,16 +104,39 @@ class CPCPolicy(CapturePolicy):
         self._path: tuple[np.ndarray, np.ndarray] | None = None  # predicted (p, v) of the last plan
         self._evasion: np.ndarray | None = None  # Θ the evading arm heads for
         self._evasion_t = -np.inf  # s, when it was searched
+        self._elbow: float | None = None  # both_elbows: the branch adopted (None: the arm's current one)
 
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
         return planning.rendezvous_attitude(p, v)[0]  # eqs 27–28
 
     def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
-        elbow = 1.0 if r.joint_angles[1] >= 0 else -1.0
-        args = (self.vm, attitude, p, v, elbow, *self._joint_limits)
+        current = 1.0 if r.joint_angles[1] >= 0 else -1.0
+        elbow = self._elbow if self.both_elbows and self._elbow is not None else current
         prefer = self.preferred_configuration(r)
-        self.evading = False
         self._path = (p, v)
+        choice, evading, ready = self._branch_choice(r, p, v, attitude, elbow, prefer)
+        if self.both_elbows and not ready and not self.terminal:
+            # The inverse kinematics has a second solution at every chord point (θ2 of the other sign, the
+            # same D): when this branch has no capture point that is clear and reached in time, take the
+            # other branch's if it has one (the arm then crosses θ2 = 0 in joint space, with arrive_early).
+            # Its travel is timed along the in-limit joint path (through θ2 = 0), never the short way round.
+            self._in_limit_travel = True
+            try:
+                other, other_evading, other_ready = self._branch_choice(r, p, v, attitude, -elbow, prefer)
+            finally:
+                self._in_limit_travel = False
+            if other_ready:
+                self._elbow = -elbow
+                self.evading = other_evading
+                return other
+        self.evading = evading
+        return choice
+
+    def _branch_choice(
+        self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float, elbow: float, prefer: np.ndarray | None
+    ) -> tuple[CaptureChoice | None, bool, bool]:
+        """(choice, evading, ready) on the elbow branch ``elbow``: ready when the choice is clear and in time."""
+        args = (self.vm, attitude, p, v, elbow, *self._joint_limits)
         checks = []
         if self.avoid_arm_in_path:
             checks.append(self.path_clearance_check(p, v, attitude))
@@ -122,21 +149,21 @@ class CPCPolicy(CapturePolicy):
         # each point's admissibility is computed at most once.
         candidates = chord.chord_candidates(*args)
         if candidates is None:
-            return None
+            return None, False, False
         memo = None if admissible is None else candidates.memo(admissible)
         first = candidates.best(prefer=prefer, admissible=memo)
+        clear = first is not None
         if first is None and memo is not None:
             first = candidates.best(prefer=prefer)  # nothing clear: best effort
             memo = None
             if first is not None and self.collision_aware:
-                self.evading = True  # the target would touch the robot before any capture point: clear its path
-                return None
+                return None, True, False  # the target would touch the robot before any capture point: clear its path
         if first is None or not self.reach_in_time:
-            return first
+            return first, False, clear
         # Keep only chord points the arm can reach in time (travel time with margin); if none, the best effort.
         earliest = self.earliest_capture_time(r, first[0], attitude)
         timed = candidates.best(earliest, prefer=prefer, admissible=memo)
-        return timed if timed is not None else first
+        return (timed, False, clear) if timed is not None else (first, False, False)
 
     def path_clearance_check(self, p: np.ndarray, v: np.ndarray, attitude: float) -> Admissible:
         """``admissible(θ1, θ2, s)`` for :func:`planning.best_capture_configuration`: the arm clear of the path."""
@@ -186,10 +213,16 @@ class CPCPolicy(CapturePolicy):
 
         def reached_before_contact(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
             # The arm's travel time, in Python floats (the same operations as on the arrays, fewer calls).
-            travel = [
-                MOTION_TIME_MARGIN * max(abs(wrap_angle(a - j0)), abs(wrap_angle(b - j1))) / self.rate_max
-                for a, b in zip(t1.tolist(), t2.tolist(), strict=True)
-            ]
+            if self._in_limit_travel:  # both_elbows' other branch: the joints cannot pass ±180°
+                travel = [
+                    MOTION_TIME_MARGIN * max(abs(a - j0), abs(b - j1)) / self.rate_max
+                    for a, b in zip(t1.tolist(), t2.tolist(), strict=True)
+                ]
+            else:
+                travel = [
+                    MOTION_TIME_MARGIN * max(abs(wrap_angle(a - j0)), abs(wrap_angle(b - j1))) / self.rate_max
+                    for a, b in zip(t1.tolist(), t2.tolist(), strict=True)
+                ]
             return contact.contact_free_capture(
                 self.model,
                 params,

@@ -116,3 +116,31 @@ def test_trace_names_the_part_hit_and_tip_first_avoids_it(capsys: pytest.Capture
     parts = ast.literal_eval(lines[-2].split("parts ")[1])
     assert parts["link2"] <= 0.0 < parts["link1"]
     assert trace("SpaceCapture-CaseA-v1", 300059, 100.0, {}) == "captured"
+
+
+def test_both_elbows_takes_the_other_branch_when_this_ones_points_come_too_late() -> None:
+    """Training-side seed 300 014 (Case A): on the arm's elbow branch Θ_bst needs θ1 to turn ≈ 234° the long way
+    (the ±170° limits forbid the short one) and no chord point there is clear and reached in time: the arm sweeps
+    through the path late and link 1 is hit.  The other branch (θ2 of the other sign, the same D) has a point."""
+    from baselines.trace import trace
+
+    assert trace("SpaceCapture-CaseA-v1", 300014, 100.0, {"both_elbows": False}) == "collision"
+    assert trace("SpaceCapture-CaseA-v1", 300014, 100.0, {}) == "captured"
+
+
+def test_both_elbows_times_the_other_branch_along_the_in_limit_joint_path() -> None:
+    """Training-side seed 300 032 (Case A): the other branch's Θ_bst is 269° away in θ2 through θ2 = 0 but 91°
+    the short way round through ±180°, which the limits forbid; timed the short way the plan flips to it, finds
+    it late, flips back and never captures.  Timed along the in-limit path it stays and captures."""
+    from baselines.trace import trace
+
+    assert trace("SpaceCapture-CaseA-v1", 300032, 100.0, {}) == "captured"
+
+
+def test_terminal_integral_closes_the_last_centimetre() -> None:
+    """Training-side seed 300 042 (Random, a turning target): the filter lags the arc and the 2 s tracker holds
+    the hand 14 mm off (0.002 m/s relative speed) until the target reaches the base; the integral closes it."""
+    from baselines.trace import trace
+
+    assert trace("SpaceCapture-Random-v1", 300042, 100.0, {"terminal_integral": False}) == "collision"
+    assert trace("SpaceCapture-Random-v1", 300042, 100.0, {}) == "captured"

@@ -1,4 +1,4 @@
-"""cpc with every default addition on, pinned, and its fast admissibility checks against the plain ones.
+"""cpc with the additions it had when these were recorded, pinned, and its fast admissibility checks.
 
 collision_aware's time-to-contact test and tip_first's wrist test are computed the fast way, and a distance
 within EDGE_MARGIN_M of its clearance is measured the plain way, so the verdicts are the plain ones.  The
@@ -24,6 +24,9 @@ from spacecapture_env.params import RobotParams
 ACTION_ATOL = 1e-6
 TIME_ATOL_S = 1e-6
 CLEARANCE_M = 0.05 + 0.04 + 0.05  # target radius + link radius + cpc's margin, as cpc asks
+# Additions made after the pins were recorded, off: the pins guard the fast checks' arithmetic, not the strategy
+# (the later additions have their own tests in test_cpc_additions.py).
+LATER_ADDITIONS_OFF = {"terminal_integral": False, "both_elbows": False}
 
 
 class Pinned(NamedTuple):
@@ -121,7 +124,7 @@ PINNED = (
 @pytest.mark.parametrize("pinned", PINNED, ids=lambda p: f"{p.env}-{p.seed}")
 def test_default_cpc_outcome_and_actions_are_pinned(pinned: Pinned) -> None:
     env = gym.make(pinned.env)
-    policy = make_policy("cpc", env)
+    policy = make_policy("cpc", env, **LATER_ADDITIONS_OFF)
     obs, _ = env.reset(seed=pinned.seed)
     actions, done = [], False
     while not done:

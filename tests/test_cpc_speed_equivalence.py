@@ -191,7 +191,13 @@ PINNED = (
 
 # cpc's switches when the references were recorded (its defaults then): later additions off, so a change of
 # the defaults does not move the pins — they guard the planner's arithmetic, not its strategy.
-PINNED_CPC_SWITCHES = {"collision_aware": False, "arrive_early": False, "tip_first": False}
+PINNED_CPC_SWITCHES = {
+    "collision_aware": False,
+    "arrive_early": False,
+    "tip_first": False,
+    "terminal_integral": False,
+    "both_elbows": False,
+}
 
 
 def _run(pinned: Pinned) -> tuple[np.ndarray, dict, bool, object]:
