@@ -1,7 +1,7 @@
-"""PPO on the learner's interface, from scratch or as a residual on cpc, with checkpoint selection.
+"""PPO (or RecurrentPPO) on the learner's interface, from scratch or as a residual on cpc, with checkpoint selection.
 
     spacecapture recipe --env SpaceCapture-Paper-Learn-v1 --seed 0 \\
-        --timesteps 1000000 --run-dir runs/recipe-ppo-Paper-s0 [--resume]
+        --timesteps 1000000 --run-dir runs/recipe-ppo-Paper-s0 [--resume] [--algo ppo_lstm]
     spacecapture recipe --env SpaceCapture-CaseA-Learn-v1 --seed 0 --residual-on cpc \\
         --timesteps 300000 --select-episodes 20 --run-dir runs/recipe-residual-CaseA-s0
 
@@ -15,6 +15,9 @@ The recipe (its measurements: ``results/learner/report.md``):
   envs, one schedule shared by all (0.10 m → 0.05 → 0.02 → the strict 0.01 m,
   0.02 m/s);
 * PPO (:data:`PPO_KWARGS`), VecNormalize on observations and rewards;
+  ``--algo ppo_lstm`` is sb3-contrib's RecurrentPPO with the same update
+  settings and network widths, an LSTM (:data:`LSTM_HIDDEN`) before the
+  actor and critic heads — the same recipe, so the two compare on memory alone;
 * expert-guided (``--residual-on cpc``): the agent's action is a correction
   added to cpc's (:mod:`agents.residual`; observation ⊕ cpc's action in,
   ``clip(cpc + scale · correction)`` out), trained on the strict test from
@@ -75,6 +78,8 @@ PPO_KWARGS: dict[str, Any] = {
     "target_kl": 0.02,
 }
 NET_ARCH = [256, 256]
+LSTM_HIDDEN = 256  # ppo_lstm: one LSTM layer of this width for the actor and one for the critic, then NET_ARCH[1:]
+RECIPE_ALGOS = ("ppo", "ppo_lstm")  # names of agents.algorithms.ALGORITHMS
 LOG_STD_INIT = -1.0  # σ ≈ 0.37 of the rate range
 N_ENVS = 8
 CLIP_OBS = 10.0
@@ -132,9 +137,13 @@ def strict_selection(
     for s in seeds:
         obs, info = env.reset(seed=s)
         best = info["capture_error"]
+        state, start = None, np.ones(1, dtype=bool)  # a recurrent policy's memory, reset at each episode
         while True:
             normalized = np.clip((obs - mean) * scale, -vecnorm.clip_obs, vecnorm.clip_obs)
-            action, _ = model.predict(normalized.astype(np.float32), deterministic=True)
+            action, state = model.predict(
+                normalized.astype(np.float32), state=state, episode_start=start, deterministic=True
+            )
+            start = np.zeros(1, dtype=bool)
             obs, _, terminated, truncated, info = env.step(action)
             best = min(best, info["capture_error"])
             if terminated or truncated:
@@ -217,6 +226,8 @@ def add_recipe_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of the recipe (``python -m agents.capture_recipe`` and ``spacecapture recipe``)."""
     learner_ids = sorted(spacecapture_env.LEARNER_ENV_IDS)
     parser.add_argument("--env", default="SpaceCapture-Paper-Learn-v1", choices=learner_ids)
+    parser.add_argument("--algo", default="ppo", choices=RECIPE_ALGOS,
+                        help="ppo or ppo_lstm (RecurrentPPO: the same recipe with an LSTM)")  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--timesteps", type=int, default=1_000_000)
     parser.add_argument("--run-dir", type=Path, required=True)
@@ -269,8 +280,8 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
         residual = {"expert": expert, "scale": scale, "switches": expert_switches(expert, args)}
 
     import torch
-    from stable_baselines3 import PPO
 
+    from agents.algorithms import algorithm_class
     from agents.normalization import apply_normalization, read_normalization
     from agents.safe_load import load_sb3_model
 
@@ -282,6 +293,13 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
     if not args.resume and state_path.is_file():
         parser.error(f"{str(run_dir)!r} holds a run already; pass --resume to continue it")
     run_dir.mkdir(parents=True, exist_ok=True)
+    algo = args.algo
+    if args.resume:  # a resumed run keeps its own algorithm
+        latest = run_dir / "latest.json"
+        algo = json.loads(latest.read_text(encoding="utf-8")).get("algo", "ppo") if latest.is_file() else algo
+        if algo not in RECIPE_ALGOS:
+            parser.error(f"--resume: {str(run_dir)!r} holds a {algo!r} run; the recipe trains {list(RECIPE_ALGOS)}")
+    model_class = algorithm_class(algo)
     schedule = CurriculumSchedule()
     vecnorm = training_envs(args.env, args.seed, N_ENVS, schedule, residual)
     run: dict[str, Any] = {
@@ -298,18 +316,23 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
         "wall_before": 0.0,
         "last_selected": None,
         "residual": residual,
-        "sidecar": {"algo": "ppo", "frame_stack": 1, "env_id": args.env, "vecnormalize": True, "seed": args.seed,
+        "sidecar": {"algo": algo, "frame_stack": 1, "env_id": args.env, "vecnormalize": True, "seed": args.seed,
                     **({"residual": residual} if residual else {}),
                     "recipe": "agents.capture_recipe", "command": command},
     }  # fmt: skip
     policy_kwargs = {"net_arch": {"pi": NET_ARCH, "vf": NET_ARCH}, "activation_fn": torch.nn.Tanh,
                      "log_std_init": LOG_STD_INIT}  # fmt: skip
+    policy = "MlpPolicy"
+    if algo == "ppo_lstm":  # the LSTM takes the first layer's place: the same widths, memory added
+        policy = "MlpLstmPolicy"
+        policy_kwargs.update(net_arch={"pi": NET_ARCH[1:], "vf": NET_ARCH[1:]}, lstm_hidden_size=LSTM_HIDDEN,
+                             n_lstm_layers=1, enable_critic_lstm=True)  # fmt: skip
     if args.resume:
         state = json.loads(state_path.read_text(encoding="utf-8"))
         schedule.load_state(state["curriculum"])
         apply_normalization(vecnorm, read_normalization(run_dir / "latest_vecnormalize.json"))
         model = load_sb3_model(
-            run_dir / "latest.zip", "ppo", vecnorm.observation_space, vecnorm.action_space, env=vecnorm,
+            run_dir / "latest.zip", algo, vecnorm.observation_space, vecnorm.action_space, env=vecnorm,
             training={"learning_rate": PPO_KWARGS["learning_rate"], "clip_range": PPO_KWARGS["clip_range"]},
         )  # fmt: skip
         run.update(best_key=state["best_key"], next_select_at=state["next_select_at"], wall_before=state["wall_s"])
@@ -318,7 +341,7 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
         done = int(state["timesteps"])
         run["last_selected"] = done
     else:
-        model = PPO("MlpPolicy", vecnorm, seed=args.seed, policy_kwargs=policy_kwargs, device="cpu", **PPO_KWARGS)
+        model = model_class(policy, vecnorm, seed=args.seed, policy_kwargs=policy_kwargs, device="cpu", **PPO_KWARGS)
         done = 0
     run["start"] = time.perf_counter()
     remaining = args.timesteps - done

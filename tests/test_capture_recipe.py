@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from agents import capture_recipe
@@ -20,14 +21,14 @@ def _rows(run_dir) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-@pytest.mark.parametrize("residual", [False, True])
-def test_run_folder_resume_and_evaluator(tmp_path, residual: bool) -> None:
+@pytest.mark.parametrize("residual, algo", [(False, "ppo"), (True, "ppo"), (False, "ppo_lstm")])
+def test_run_folder_resume_and_evaluator(tmp_path, residual: bool, algo: str) -> None:
     from agents.residual import ResidualPolicy
     from agents.sb3_loading import load_sb3_policy
 
     run_dir = tmp_path / "run"
     args = ["recipe", "--env", ENV_ID, "--seed", "1", "--timesteps", str(ONE_UPDATE), "--select-every",
-            str(ONE_UPDATE), "--select-episodes", "1", "--run-dir", str(run_dir)]  # fmt: skip
+            str(ONE_UPDATE), "--select-episodes", "1", "--run-dir", str(run_dir), "--algo", algo]  # fmt: skip
     if residual:
         args += ["--residual-on", "cpc", "--residual-scale", "0.3"]
     assert cli_main(args) == 0
@@ -37,6 +38,7 @@ def test_run_folder_resume_and_evaluator(tmp_path, residual: bool) -> None:
     assert [int(r["timesteps"]) for r in _rows(run_dir)] == [ONE_UPDATE]
     sidecar = json.loads((run_dir / "best.json").read_text())
     assert sidecar["env_id"] == ENV_ID and sidecar["command"][:2] == ["spacecapture", "recipe"]
+    assert sidecar["algo"] == algo
     pinned = {"expert": "cpc", "scale": 0.3, "switches": CPC_DEFAULTS}  # the expert as trained, every switch
     assert sidecar.get("residual") == (pinned if residual else None)
 
@@ -50,8 +52,13 @@ def test_run_folder_resume_and_evaluator(tmp_path, residual: bool) -> None:
 
     import gymnasium as gym
 
-    policy = load_sb3_policy(run_dir / "best.zip", gym.make(ENV_ID))
+    env = gym.make(ENV_ID)
+    policy = load_sb3_policy(run_dir / "best.zip", env)
     assert isinstance(policy, ResidualPolicy) == residual
+    assert type(policy.model).__name__ == {"ppo": "PPO", "ppo_lstm": "RecurrentPPO"}[algo]
+    obs, _ = env.reset(seed=7)
+    _, state = policy.predict(obs, state=None, episode_start=np.ones(1, dtype=bool), deterministic=True)
+    assert (state is not None) == (algo == "ppo_lstm")  # the evaluator carries a recurrent model's memory
 
 
 @pytest.mark.parametrize(
