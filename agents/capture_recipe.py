@@ -60,8 +60,8 @@ from .residual import (
     RESIDUAL_EXPERTS,
     SCALE_RANGE,
     ExpertResidualEnv,
-    check_expert_switches,
     check_residual_settings,
+    recorded_switches,
 )
 
 PPO_KWARGS: dict[str, Any] = {
@@ -259,7 +259,7 @@ def expert_switches(expert: str, args: argparse.Namespace) -> dict[str, bool]:
     if args.resume and latest.is_file():
         saved = json.loads(latest.read_text(encoding="utf-8")).get("residual") or {}
         if saved.get("switches") is not None:
-            return check_expert_switches(expert, saved["switches"])
+            return recorded_switches(expert, saved["switches"])  # later additions off: the run's own expert
     from baselines import POLICIES
 
     return dict(POLICIES[expert].defaults)

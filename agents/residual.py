@@ -86,6 +86,19 @@ def check_expert_switches(name: str, switches: Any) -> dict[str, bool]:
     return {str(k): bool(v) for k, v in switches.items()}
 
 
+def recorded_switches(name: str, switches: Any) -> dict[str, bool]:
+    """Switches as a model's sidecar recorded them, completed: an addition it does not name is off.
+
+    The recipe records every switch the expert had when the model was trained; an addition missing from the
+    record was made later, so the expert the model was trained on did not have it.  (Without this, a later
+    addition would take its current default and the model would be scored on an expert it never saw.)
+    """
+    recorded = check_expert_switches(name, switches)
+    from baselines import POLICIES
+
+    return {addition: recorded.get(addition, False) for addition in POLICIES[name].defaults}
+
+
 def _expert_action(expert: Any, observation: np.ndarray) -> np.ndarray:
     action, _ = expert.predict(observation, deterministic=True)
     return np.asarray(action, dtype=np.float32).reshape(-1)
@@ -201,15 +214,17 @@ ResidualSettings = tuple[str, float, dict[str, bool]]  # (expert, scale, the exp
 def read_residual_settings(settings: Any) -> ResidualSettings:
     """(expert, scale, switches) from a model sidecar's ``"residual"`` entry, validated (``ValueError``/``TypeError``).
 
-    ``switches`` pins the expert's additions as they were in training; a sidecar without it (models saved
-    before the key existed) gets the expert's current defaults.
+    ``switches`` pins the expert's additions as they were in training, an addition it does not name off
+    (:func:`recorded_switches`); a sidecar without it (models saved before the key existed) gets the
+    expert's current defaults.
     """
     if not isinstance(settings, Mapping) or set(settings) - {"expert", "scale", "switches"}:
         raise ValueError(
             f"policy: sidecar 'residual' must be an object with 'expert', 'scale' and 'switches', got {settings!r}"
         )
     expert, scale = check_residual_settings(settings.get("expert"), settings.get("scale", DEFAULT_SCALE))
-    return expert, scale, check_expert_switches(expert, settings.get("switches"))
+    switches = settings.get("switches")
+    return expert, scale, {} if switches is None else recorded_switches(expert, switches)
 
 
 def wrap_residual(learned: Any, settings: ResidualSettings, env: gym.Env) -> ResidualPolicy:
@@ -227,6 +242,7 @@ __all__ = [
     "check_expert_switches",
     "check_residual_settings",
     "read_residual_settings",
+    "recorded_switches",
     "residual_action",
     "residual_observation",
     "residual_observation_space",

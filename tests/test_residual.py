@@ -134,10 +134,29 @@ def test_the_experts_switches_are_pinned_by_the_sidecar() -> None:
     flipped = {"collision_aware": not CPC_DEFAULTS["collision_aware"]}
     env = ExpertResidualEnv(gym.make(ENV_ID, time_limit_s=SHORT_S), "cpc", 0.2, flipped)
     assert env.switches == {**CPC_DEFAULTS, **flipped} == env.expert.additions
-    expert, scale, switches = read_residual_settings({"expert": "cpc", "scale": 0.2, "switches": flipped})
-    assert (expert, scale, switches) == ("cpc", 0.2, flipped)
+    full = {**CPC_DEFAULTS, **flipped}  # what the recipe records: every switch the expert had then
+    expert, scale, switches = read_residual_settings({"expert": "cpc", "scale": 0.2, "switches": full})
+    assert (expert, scale, switches) == ("cpc", 0.2, full)
     assert read_residual_settings({"expert": "cpc", "scale": 0.2})[2] == {}  # older sidecars: the defaults
     with pytest.raises(TypeError, match="no addition 'warp_drive'"):
         read_residual_settings({"expert": "cpc", "scale": 0.2, "switches": {"warp_drive": True}})
     with pytest.raises(TypeError, match="switches must be an object"):
         read_residual_settings({"expert": "cpc", "scale": 0.2, "switches": ["collision_aware"]})
+
+
+def test_an_addition_made_after_training_is_off_for_the_model() -> None:
+    """A sidecar recorded before ``both_elbows`` and ``terminal_integral`` existed names neither: its model is
+    scored on the expert it was trained on, with both off, not on today's defaults (both on)."""
+    import json
+    from pathlib import Path
+
+    sidecar = json.loads(Path("agents/pretrained/ppo-residual-Paper-Learn.json").read_text(encoding="utf-8"))
+    recorded = sidecar["residual"]["switches"]
+    assert "both_elbows" not in recorded and "terminal_integral" not in recorded
+    _, _, switches = read_residual_settings(sidecar["residual"])
+    assert switches == {**recorded, "both_elbows": False, "terminal_integral": False}
+    env = gym.make(ENV_ID, time_limit_s=SHORT_S)
+    from agents.residual import wrap_residual
+
+    policy = wrap_residual(None, ("cpc", 0.2, switches), env)
+    assert policy.switches["both_elbows"] is False and policy.switches["terminal_integral"] is False
