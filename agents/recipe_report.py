@@ -48,16 +48,21 @@ def read_report(path: Path) -> dict[str, Any]:
 
 
 def run_kind(run_dir: Path) -> str:
-    """The run's kind ("PPO recipe" from scratch, or "PPO residual on <expert> ..."), from its best.json."""
+    """The run's kind ("PPO recipe" / "RecurrentPPO recipe" from scratch, or "… residual on <expert> ..."), from
+    its best.json."""
     path = run_dir / "best.json"
     try:
         sidecar = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
     except ValueError:
         raise ValueError(f"--runs: {str(path)!r} is not valid JSON") from None
     residual = sidecar.get("residual") if isinstance(sidecar, dict) else None
+    algo = sidecar.get("algo", "ppo") if isinstance(sidecar, dict) else "ppo"
+    from .algorithms import ALGORITHMS
+
+    name = ALGORITHMS[algo].class_name if algo in ALGORITHMS else str(algo)  # "PPO", "RecurrentPPO"
     if isinstance(residual, dict):
-        return f"PPO residual on {residual.get('expert')} (scale {residual.get('scale')})"
-    return "PPO recipe"
+        return f"{name} residual on {residual.get('expert')} (scale {residual.get('scale')})"
+    return f"{name} recipe"
 
 
 def steps_to_target(rows: list[dict[str, float]]) -> float | None:
@@ -151,7 +156,7 @@ def _plot(runs: list[Path], selections: list[list[dict[str, float]]], expert_rat
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for run_dir, rows in zip(runs, selections, strict=True):
-        style = "-" if run_kind(run_dir) == "PPO recipe" else ":"  # dotted: expert-guided
+        style = ":" if "residual" in run_kind(run_dir) else "-"  # dotted: expert-guided
         episodes = int(rows[0]["episodes"]) if rows else 0
         ax.plot([r["timesteps"] for r in rows], [100 * r["strict_successes"] / r["episodes"] for r in rows],
                 style, marker="o", markersize=3, label=f"{run_dir.name} ({episodes} ep.)")  # fmt: skip
