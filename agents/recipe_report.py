@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(
             f"| {run_kind(run_dir)}, {run_dir.name} | {int(best['timesteps']) if best else '–'} "
             f"of {int(rows[-1]['timesteps'])} "
-            f"| {mean:.0f} [{lo:.0f}, {hi:.0f}] | {_outcomes(report)} | {ttc:.1f} | "
+            f"| {mean:.0f} [{lo:.0f}, {hi:.0f}] | {_outcomes(report)} | {'–' if ttc is None else f'{ttc:.1f}'} | "
             f"{int(reach) if reach is not None else 'not reached'} |"
         )
     mean, lo, hi, _ = _rate(expert)

@@ -34,7 +34,7 @@ def _report(tmp_path: Path, name: str, captured: int, seeds: list[int] = SEEDS) 
         "per_episode": episodes,
         "aggregate": {
             "success_rate": {"mean": rate, "ci_low": rate, "ci_high": rate, "n": len(seeds)},
-            "time_to_capture": {"mean": 50.0},
+            "time_to_capture": {"mean": 50.0 if captured else None},  # none captured: no mean (as evaluate writes)
         },
     }
     path = tmp_path / f"{name}.json"
@@ -48,7 +48,7 @@ def test_kinds_are_named_by_algorithm_and_never_pooled(tmp_path: Path) -> None:
         _run(tmp_path, "lstm-s0", "ppo_lstm", [0, 2, 3]),
         _run(tmp_path, "res-s0", "ppo", [5, 5, 5], residual=True),
     ]
-    evals = [_report(tmp_path, "ppo", 4), _report(tmp_path, "lstm", 1), _report(tmp_path, "res", 3)]
+    evals = [_report(tmp_path, "ppo", 4), _report(tmp_path, "lstm", 1), _report(tmp_path, "res", 0)]
     out = tmp_path / "out"
     argv = ["--runs", *map(str, runs), "--evals", *map(str, evals), "--expert", str(_report(tmp_path, "cpc", 4))]
     assert recipe_report.main([*argv, "--out", str(out)]) == 0
@@ -56,6 +56,7 @@ def test_kinds_are_named_by_algorithm_and_never_pooled(tmp_path: Path) -> None:
     assert "| PPO recipe, ppo-s0 | 75000 of 75000 | 100 [100, 100] | captured 4 | 50.0 | 50000 |" in text  # 4/5: 80 %
     lstm_row = "| RecurrentPPO recipe, lstm-s0 | 75000 of 75000 | 25 [25, 25] | captured 1, time limit 3 | 50.0 |"
     assert f"{lstm_row} not reached |" in text
+    assert "| PPO residual on cpc (scale 0.2), res-s0 | 75000 of 75000 | 0 [0, 0] | time limit 4 | – |" in text
     for kind in ("PPO recipe: IQM", "RecurrentPPO recipe: IQM", "PPO residual on cpc (scale 0.2): IQM"):
         assert kind in text  # one aggregate per kind
     assert (out / "sample_efficiency.png").stat().st_size > 0
