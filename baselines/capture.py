@@ -12,6 +12,7 @@ on or off; :mod:`baselines.cpc` gives each one a keyword of ``make_policy``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -60,6 +61,16 @@ except ImportError:  # pragma: no cover - another numpy layout
 CaptureChoice = tuple[np.ndarray, np.ndarray, float, float, int]  # (Θ_bst, p_bst, D, time to p_bst (s), N')
 
 
+def _wrapped_gap(delta: float) -> float:
+    return abs(wrap_angle(delta))
+
+
+def joint_gap(in_limit: bool) -> Callable[[float], float]:
+    """|Δθ| of a joint's travel (rad): the short way round through ±180°, or (``in_limit``) the plain
+    difference — the straight path between two configurations inside the ±170° limits."""
+    return abs if in_limit else _wrapped_gap
+
+
 class CapturePolicy(Policy):
     """Shared machinery of the scripted capture policies: estimation, planning, PD control.
 
@@ -80,7 +91,6 @@ class CapturePolicy(Policy):
     tip_first = False  # drop capture points the target reaches past the wrist (cpc's switch)
     arrive_early = False  # far from Θ_bst: joints straight at the rate limit, base on a short time constant
     terminal_integral = False  # integral action in the terminal tracker (cpc's switch)
-    _in_limit_travel = False  # time travel along the in-limit joint path (while both_elbows times the other branch)
 
     def __init__(self, knowledge: RobotKnowledge) -> None:
         super().__init__(knowledge)
@@ -288,16 +298,18 @@ class CapturePolicy(Policy):
             replans=self.replans,
         )
 
-    def earliest_capture_time(self, r: Reading, config: np.ndarray | None, attitude: float) -> float:
-        """Seconds the arm needs to get to ``config`` at its planned joint speed (with margin)."""
+    def earliest_capture_time(
+        self, r: Reading, config: np.ndarray | None, attitude: float, in_limit: bool = False
+    ) -> float:
+        """Seconds the arm needs to get to ``config`` at its planned joint speed (with margin).
+
+        ``in_limit``: along the straight joint path inside the limits, never the short way through ±180°.
+        """
         if config is None:
             return 0.0
+        gap = joint_gap(in_limit)
         (c1, c2), (a1, a2) = config.tolist(), r.joint_angles.tolist()  # Python floats: the same operations
-        if self._in_limit_travel:  # the straight joint path inside the limits, never through ±180°
-            travel = max(abs(c1 - a1), abs(c2 - a2))
-        else:
-            travel = max(abs(wrap_angle(c1 - a1)), abs(wrap_angle(c2 - a2)))
-        return MOTION_TIME_MARGIN * travel / self.rate_max
+        return MOTION_TIME_MARGIN * max(gap(c1 - a1), gap(c2 - a2)) / self.rate_max
 
     def rate_action(
         self, mass: np.ndarray, joint_rates: np.ndarray, omega0_d: float, rates_d: np.ndarray

@@ -29,7 +29,7 @@ import numpy as np
 from spacecapture_env.kinematics import wrap_angle
 
 from . import chord, contact, planning
-from .capture import MOTION_TIME_MARGIN, NO_POINT_T_LEFT_S, WARMUP_STEPS, CaptureChoice, CapturePolicy
+from .capture import MOTION_TIME_MARGIN, NO_POINT_T_LEFT_S, WARMUP_STEPS, CaptureChoice, CapturePolicy, joint_gap
 from .robot_model import Reading, RobotKnowledge
 
 ARM_CLEARANCE_MARGIN_M = 0.05  # beyond target radius + link radius
@@ -120,11 +120,7 @@ class CPCPolicy(CapturePolicy):
             # same D): when this branch has no capture point that is clear and reached in time, take the
             # other branch's if it has one (the arm then crosses θ2 = 0 in joint space, with arrive_early).
             # Its travel is timed along the in-limit joint path (through θ2 = 0), never the short way round.
-            self._in_limit_travel = True
-            try:
-                other, other_evading, other_ready = self._branch_choice(r, p, v, attitude, -elbow, prefer)
-            finally:
-                self._in_limit_travel = False
+            other, other_evading, other_ready = self._branch_choice(r, p, v, attitude, -elbow, prefer, in_limit=True)
             if other_ready:
                 self._elbow = -elbow
                 self.evading = other_evading
@@ -133,9 +129,19 @@ class CPCPolicy(CapturePolicy):
         return choice
 
     def _branch_choice(
-        self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float, elbow: float, prefer: np.ndarray | None
+        self,
+        r: Reading,
+        p: np.ndarray,
+        v: np.ndarray,
+        attitude: float,
+        elbow: float,
+        prefer: np.ndarray | None,
+        in_limit: bool = False,
     ) -> tuple[CaptureChoice | None, bool, bool]:
-        """(choice, evading, ready) on the elbow branch ``elbow``: ready when the choice is clear and in time."""
+        """(choice, evading, ready) on the elbow branch ``elbow``: ready when the choice is clear and in time.
+
+        ``in_limit``: the arm's travel is timed along the in-limit joint path (:func:`joint_gap`).
+        """
         args = (self.vm, attitude, p, v, elbow, *self._joint_limits)
         checks = []
         if self.avoid_arm_in_path:
@@ -143,7 +149,7 @@ class CPCPolicy(CapturePolicy):
         if self.tip_first:
             checks.insert(0, self.tip_first_check(p, v, attitude))  # cheap: first
         if self.collision_aware:
-            checks.append(self.contact_check(r, p, v, attitude))
+            checks.append(self.contact_check(r, p, v, attitude, in_limit))
         admissible = _all_of(checks)
         # One chord grid (inverse kinematics, D) per decision; every question below is asked of it, and
         # each point's admissibility is computed at most once.
@@ -161,7 +167,7 @@ class CPCPolicy(CapturePolicy):
         if first is None or not self.reach_in_time:
             return first, False, clear
         # Keep only chord points the arm can reach in time (travel time with margin); if none, the best effort.
-        earliest = self.earliest_capture_time(r, first[0], attitude)
+        earliest = self.earliest_capture_time(r, first[0], attitude, in_limit)
         timed = candidates.best(earliest, prefer=prefer, admissible=memo)
         return (timed, False, clear) if timed is not None else (first, False, False)
 
@@ -198,7 +204,9 @@ class CPCPolicy(CapturePolicy):
 
         return tip_first
 
-    def contact_check(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> Admissible:
+    def contact_check(
+        self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float, in_limit: bool = False
+    ) -> Admissible:
         """``admissible(θ1, θ2, s)``: the target reaches the capture point before it touches the base or the arm.
 
         The time to contact is taken along the predicted path against the base box (turning to θ0_bst)
@@ -209,20 +217,15 @@ class CPCPolicy(CapturePolicy):
         joints = np.asarray(r.joint_angles, dtype=np.float64)
 
         j0, j1 = joints.tolist()
+        gap = joint_gap(in_limit)  # both_elbows' other branch: the joints cannot pass ±180°
         attitude_goal = r.base_attitude + wrap_angle(attitude - r.base_attitude)
 
         def reached_before_contact(t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
             # The arm's travel time, in Python floats (the same operations as on the arrays, fewer calls).
-            if self._in_limit_travel:  # both_elbows' other branch: the joints cannot pass ±180°
-                travel = [
-                    MOTION_TIME_MARGIN * max(abs(a - j0), abs(b - j1)) / self.rate_max
-                    for a, b in zip(t1.tolist(), t2.tolist(), strict=True)
-                ]
-            else:
-                travel = [
-                    MOTION_TIME_MARGIN * max(abs(wrap_angle(a - j0)), abs(wrap_angle(b - j1))) / self.rate_max
-                    for a, b in zip(t1.tolist(), t2.tolist(), strict=True)
-                ]
+            travel = [
+                MOTION_TIME_MARGIN * max(gap(a - j0), gap(b - j1)) / self.rate_max
+                for a, b in zip(t1.tolist(), t2.tolist(), strict=True)
+            ]
             return contact.contact_free_capture(
                 self.model,
                 params,
