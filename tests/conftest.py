@@ -48,3 +48,28 @@ def paper_scenario():
 @pytest.fixture(scope="session")
 def zero_noise():
     return dict(ZERO_NOISE)
+
+
+@pytest.fixture(scope="session")
+def play_episode():
+    """``play(env_id, seed, policy_name, **switches) -> (actions (T, 3), last info, truncated, policy)``:
+    one episode of a scripted policy, every action kept (the pinned-episode tests' loop)."""
+    import gymnasium as gym
+    import numpy as np
+
+    from baselines import make_policy
+
+    def play(env_id: str, seed: int, policy_name: str = "cpc", **switches):
+        env = gym.make(env_id)
+        policy = make_policy(policy_name, env, **switches)
+        obs, _ = env.reset(seed=seed)
+        actions, done = [], False
+        while not done:
+            action, _ = policy.predict(obs)
+            actions.append(action)
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+        env.close()
+        return np.array(actions), info, truncated, policy
+
+    return play

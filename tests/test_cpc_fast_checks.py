@@ -122,17 +122,8 @@ PINNED = (
 
 
 @pytest.mark.parametrize("pinned", PINNED, ids=lambda p: f"{p.env}-{p.seed}")
-def test_default_cpc_outcome_and_actions_are_pinned(pinned: Pinned) -> None:
-    env = gym.make(pinned.env)
-    policy = make_policy("cpc", env, **LATER_ADDITIONS_OFF)
-    obs, _ = env.reset(seed=pinned.seed)
-    actions, done = [], False
-    while not done:
-        action, _ = policy.predict(obs)
-        actions.append(action)
-        obs, _, terminated, truncated, info = env.step(action)
-        done = terminated or truncated
-    env.close()
+def test_default_cpc_outcome_and_actions_are_pinned(pinned: Pinned, play_episode) -> None:
+    actions, info, _, policy = play_episode(pinned.env, pinned.seed, "cpc", **LATER_ADDITIONS_OFF)
     assert len(actions) == pinned.steps
     assert info["termination_reason"] == pinned.reason
     assert info["t"] == pytest.approx(pinned.t, abs=TIME_ATOL_S)

@@ -200,26 +200,17 @@ PINNED_CPC_SWITCHES = {
 }
 
 
-def _run(pinned: Pinned) -> tuple[np.ndarray, dict, bool, object]:
-    env = gym.make(pinned.env)
+def _run(pinned: Pinned, play_episode) -> tuple[np.ndarray, dict, bool, object]:
     switches = {**PINNED_CPC_SWITCHES, **pinned.switches} if pinned.policy == "cpc" else pinned.switches
-    policy = make_policy(pinned.policy, env, **switches)
-    obs, _ = env.reset(seed=pinned.seed)
-    actions, done = [], False
-    while not done:
-        action, _ = policy.predict(obs)
-        actions.append(action)
-        obs, _, terminated, truncated, info = env.step(action)
-        done = terminated or truncated
-    env.close()
-    return np.array(actions), info, truncated, policy.plan
+    actions, info, truncated, policy = play_episode(pinned.env, pinned.seed, pinned.policy, **switches)
+    return actions, info, truncated, policy.plan
 
 
 @pytest.mark.parametrize(
     "pinned", PINNED, ids=lambda p: f"{p.env}-{p.seed}-{p.policy}{'-' if p.switches else ''}" + "-".join(p.switches)
 )
-def test_cpc_outcome_and_actions_are_pinned(pinned):
-    actions, info, truncated, plan = _run(pinned)
+def test_cpc_outcome_and_actions_are_pinned(pinned, play_episode):
+    actions, info, truncated, plan = _run(pinned, play_episode)
     assert len(actions) == pinned.steps
     assert info["termination_reason"] == pinned.reason
     assert truncated == (pinned.reason is None)
