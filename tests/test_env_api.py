@@ -367,6 +367,34 @@ def test_random_env_mixes_cases():
     assert 1 <= cases["D"] <= 15
 
 
+def test_case_d_evaluation_episodes_cannot_be_captured():
+    """The benchmark's ceiling on Random-v1: its Case D evaluation episodes are out of every policy's reach.
+
+    Linear momentum stays zero, so the system CoM stays put, and the end effector is never farther from the
+    CoM than the reachable-workspace radius (the virtual manipulator's full length).  A Case D target's
+    realized path (random accelerations included) stays farther than that plus the capture tolerance, so
+    no action can capture it: success on these 100 episodes is at most 100 − (the number of Case D).
+    """
+    env = gym.make("SpaceCapture-Random-v1")
+    u = env.unwrapped
+    case_d = [s for s in range(1_000_000, 1_000_100) if env.reset(seed=s)[1]["case"] == "D"]
+    # Measured: 8 of the 100 (1 000 010, 029, 031, 051, 058, 063, 065, 078); the mix draws 10 % Case D.
+    assert len(case_d) == 8
+    for seed in case_d:
+        _, info = env.reset(seed=seed)
+        com0 = u.world.center_of_mass()
+        closest = math.inf
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(np.zeros(3, dtype=np.float32))
+            closest = min(closest, float(np.hypot(*(np.asarray(info["target_position"]) - com0))))
+            done = terminated or truncated
+        assert np.hypot(*(u.world.center_of_mass() - com0)) < 1e-6  # the CoM did not move
+        assert not info["is_success"] and info["termination_reason"] is None
+        # Measured closest approaches 2.83–3.28 m against the 2.43 m radius (≥ 0.4 m to spare).
+        assert closest > u.vm.rws_radius + u.task.capture_tolerance, seed
+
+
 def test_case_d_runs_to_truncation(paper_scenario):
     paper_scenario["target"] = {"kind": "line", "start": [-6.0, 4.0], "velocity": [0.05, 0.0]}
     env = gym.make("SpaceCapture-v1", time_limit_s=5.0, max_episode_steps=100)
