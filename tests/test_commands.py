@@ -23,6 +23,25 @@ def test_policy_bench_times_every_call():
     assert (times > 0).all()
 
 
+def test_policy_bench_cpc_off_switches_reach_cpc_alone(monkeypatch, tmp_path, short_env_id):
+    made = []
+    real = policy_bench.make_policy
+
+    def recording(name, env, **switches):
+        made.append((name, switches))
+        return real(name, env, **switches)
+
+    monkeypatch.setattr(policy_bench, "make_policy", recording)
+    out = tmp_path / "bench.json"
+    argv = ["--env", short_env_id, "--episodes", "1", "--policies", "cpc", "gjm", "--batch", "2", "--batch-calls", "3"]
+    result = policy_bench.main([*argv, "--cpc-off", "collision_aware", "--json", str(out)])
+    # cpc single and batched without the addition; gjm as it is
+    assert made == [("cpc", {"collision_aware": False}), ("gjm", {}), ("cpc", {"collision_aware": False})]
+    assert json.loads(out.read_text())["cpc_off"] == ["collision_aware"] == result["cpc_off"]
+    with pytest.raises(SystemExit):
+        policy_bench.main([*argv, "--cpc-off", "no_such_addition"])
+
+
 # --------------------------------------------------------------------------- spacecapture benchmark
 SHORT_ID = "SpaceCapture-TestBenchmarkShort-v1"  # the paper's case cut to 5 s (100 decisions)
 
