@@ -55,7 +55,8 @@ def main() -> None:
         n = len(returns)
         summary = ", ".join(f"{k} {v / n:+.2f}" for k, v in terms.items())
         print(
-            f"{name:9s} return {np.mean(returns):+.2f} ± {np.std(returns) / np.sqrt(n):.2f} (s.e.), captures {captures}/{n}, "
+            f"{name:9s} return {np.mean(returns):+.2f} ± {np.std(returns) / np.sqrt(n):.2f} (s.e.), "
+            f"captures {captures}/{n}, "
             f"closest approach median {np.median(closest):.3f} m; terms per episode: {summary}"
         )
 
