@@ -32,7 +32,8 @@ The recipe (its measurements: ``results/learner/report.md``):
 
 Run folder: ``latest.zip`` / ``best.zip`` with their ``_vecnormalize.json``
 and ``.json`` sidecars (what ``spacecapture evaluate --policy`` reads),
-``selection.csv`` (every selection evaluation), ``curriculum.json``.  Every
+``selection.csv`` (every selection evaluation), ``state.json`` (the curriculum's state, the best
+checkpoint's key and the next selection point).  Every
 file is written atomically; ``--resume`` continues from ``latest``.  Score the
 result with the shared evaluator on the evaluation seeds::
 

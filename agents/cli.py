@@ -307,7 +307,7 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run_train(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
-    """``spacecapture train``: train PPO, SAC or TD3 into a run directory, or ``--resume`` one."""
+    """``spacecapture train``: train PPO, SAC, TD3, TQC or RecurrentPPO into a run directory, or ``--resume`` one."""
     from .train_cli import run_train_command
 
     return run_train_command(args, parser)
@@ -359,12 +359,14 @@ SUBCOMMANDS: dict[str, tuple[str, AddArguments, Run]] = {
         run_benchmark_command,
     ),
     "train": (
-        "train PPO, SAC or TD3 on a SpaceCapture env into a run directory with checkpoints and evaluations",
+        "train PPO, SAC, TD3, TQC or RecurrentPPO on a SpaceCapture env into a run directory with checkpoints "
+        "and evaluations",
         add_train_arguments,
         run_train,
     ),
     "recipe": (
-        "train PPO on a learner's env id with the capture recipe (curriculum, checkpoint selection), "
+        "train PPO (or RecurrentPPO: --algo ppo_lstm) on a learner's env id with the capture recipe "
+        "(curriculum, checkpoint selection), "
         "from scratch or as a residual on cpc (--residual-on cpc)",
         add_recipe_arguments,
         run_recipe_command,

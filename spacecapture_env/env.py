@@ -130,7 +130,7 @@ class SpaceCaptureEnv(gym.Env):
     angular momentum.  ``-Paper-v1``: θ0 = 120°, Θ = [150°, −90°], target from
     (−4, −1) m at (0.0495, 0.0495) m/s (paper eqs 57–60) — only the sensor
     noise is random.  ``-CaseA/B/C-v1``: base attitude uniform, θ1 uniform
-    within 10° of its limits, |θ2| ∈ [30°, 150°] with a random sign, and a
+    over its range kept 10° inside each limit, |θ2| ∈ [30°, 150°] with a random sign, and a
     straight path at 0.03–0.08 m/s whose case, over the episode, is the named
     one (kept 0.1 m clear of every workspace boundary), starting ≥ 0.3 m
     outside the RWS and passing its closest point 45–80 s after the start —

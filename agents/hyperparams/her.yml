@@ -26,7 +26,7 @@ default:
   # 4 relabelled goals per real one, drawn from later in the same episode (the HER paper's "future", k = 4).
   replay_buffer_kwargs: "dict(n_sampled_goal=4, goal_selection_strategy='future')"
   # ≈ 1000 episodes of 600 decisions (episodes ending by capture are shorter): HER reuses old episodes with
-  # new goals, so a buffer far larger than a few episodes pays; each transition is ~130 floats (~0.5 kB).
+  # new goals, so a buffer far larger than a few episodes pays; each transition is ~55 values (~0.2 kB).
   buffer_size: 600000
   batch_size: 256
   # HER samples whole episodes only: two full-length episodes (2 × 600 decisions) of random actions first.

@@ -19,10 +19,10 @@ default:
   # No target velocity in the observation: 4 stacked frames (0.15 s) give the position trend but a noisy
   # velocity (≈ 45 mm/s from the 5 mm camera noise, vs 30–80 mm/s target speeds); see ppo.yml.  Compare 8–16.
   frame_stack: 4
-  # No normalization, unlike sac.yml: rl_zoo3 stacks frames *after* VecNormalize, and its off-policy
+  # No normalization, as in sac.yml and td3.yml: rl_zoo3 stacks frames *after* VecNormalize, and its off-policy
   # algorithms then store the unstacked original observation in a replay buffer sized for the stack (a
   # ValueError at the first step), so a file rl_zoo3 runs cannot have both.  spacecapture train stacks first and
-  # can: add --set 'normalize={norm_obs: true, norm_reward: false}' to compare with sac.yml's setting.
+  # can: add --set 'normalize={norm_obs: true, norm_reward: false}' to compare.
   normalize: false
   # The replay and update settings are SAC's (sac.yml).
   buffer_size: 300000    # ≈ 100 episodes, 4 h of simulated time
