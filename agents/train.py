@@ -158,7 +158,7 @@ from .run_folder import (
 )
 from .run_metadata import _now, _yaml_text, default_run_dir, git_state, run_metadata, write_model
 from .safe_yaml import load_yaml_file
-from .training_env import VEC_KINDS, check_training_seed, evaluate_model, make_training_env
+from .training_env import VEC_KINDS, check_curriculum, check_training_seed, evaluate_model, make_training_env
 from .training_session import Run, _train_session
 
 DEFAULT_ENV = "SpaceCapture-CaseB-v1"
@@ -242,6 +242,7 @@ class TrainOptions:
     dagger_episodes: int | None = None  # None: agents.dagger.DEFAULT_DAGGER_EPISODES
     dagger_beta: float | None = None  # None: agents.dagger.DEFAULT_DAGGER_BETA
     vec: str = "dummy"
+    curriculum: bool = False  # spacecapture_env.curriculum's tolerance curriculum on the training envs
     env_kwargs: dict[str, Any] | None = None
     device: str = "cpu"
     torch_threads: int = 1
@@ -265,6 +266,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
     try:
         dict_obs = isinstance(probe.observation_space, gym.spaces.Dict)
         has_goal_reward = callable(getattr(probe.unwrapped, "compute_reward", None))
+        settable_test = callable(getattr(probe.unwrapped, "set_capture_test", None))
     finally:
         probe.close()
     path = Path(options.hyperparams) if options.hyperparams else default_hyperparams_path(options.algo)
@@ -303,6 +305,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         raise ValueError(f"--checkpoint-every must be an int ≥ 1 (env steps), got {options.checkpoint_every!r}")
     if options.vec not in VEC_KINDS:
         raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {options.vec!r}")
+    check_curriculum(options.curriculum, options.vec, settable_test, options.env_id)
     if not _is_int(options.torch_threads) or options.torch_threads < 1:
         raise ValueError(f"--torch-threads must be an int ≥ 1, got {options.torch_threads!r}")
     from .devices import check_device
@@ -332,6 +335,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         "bc": bc,
         "dagger": dagger,
         "vec": options.vec,
+        "curriculum": options.curriculum,
         "device": options.device,
         "torch_threads": int(options.torch_threads),
         "run_dir": str(run_dir),

@@ -39,6 +39,7 @@ RUN_OPTIONS = (
     "algo", "env", "timesteps", "seed", "n_envs", "hyperparams", "overrides", "run_dir", "eval_every",
     "eval_episodes", "eval_seed", "checkpoint_every", "bc_demos", "bc_epochs", "bc_batch_size", "bc_lr",
     "dagger_rounds", "dagger_episodes", "dagger_beta", "vec", "env_kwargs", "device", "torch_threads",
+    "curriculum",
 )  # fmt: skip
 
 
@@ -152,6 +153,12 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--vec", choices=VEC_KINDS, default=None, help="vectorized env class (default: dummy)")
     parser.add_argument(
+        "--curriculum", action="store_true", default=None,
+        help="train under spacecapture_env.curriculum's tolerance curriculum (0.10 m with no speed test, then "
+        "tighter on measured success, to the strict test), one schedule shared by the training envs (needs --vec "
+        "dummy); HER's relabelled rewards use the stage in force; evaluations always use the env's own test",
+    )  # fmt: skip
+    parser.add_argument(
         "--env-kwargs",
         type=json_object,
         default=None,
@@ -206,6 +213,7 @@ def options_from_args(args: argparse.Namespace) -> TrainOptions:
         dagger_episodes=args.dagger_episodes,
         dagger_beta=args.dagger_beta,
         vec=pick(args.vec, "dummy"),
+        curriculum=bool(args.curriculum),
         env_kwargs=args.env_kwargs,
         device=pick(args.device, "cpu"),
         torch_threads=pick(args.torch_threads, 1),

@@ -53,6 +53,17 @@ def check_training_seed(seed: Any, n_envs: int = 1) -> int:
     return int(seed)
 
 
+def check_curriculum(curriculum: Any, vec: str, settable_test: bool, env_id: str) -> None:
+    """``--curriculum`` needs one process (a schedule shared by every env) and an env whose capture test can be set."""
+    if not isinstance(curriculum, bool):
+        raise TypeError(f"curriculum must be a bool, got {curriculum!r}")
+    if curriculum and (vec != "dummy" or not settable_test):
+        raise ValueError(
+            "--curriculum needs --vec dummy (one schedule shared by every training env) and a SpaceCapture env "
+            f"(one with set_capture_test); got --vec {vec} on {env_id}"
+        )
+
+
 def resume_seed(seed: int, resumes: int, n_envs: int) -> int:
     """Env seed base of the ``resumes``-th resume: ``seed + resumes·n_envs``, wrapped below 1 000 000 − n_envs."""
     return (int(seed) + int(resumes) * int(n_envs)) % (EVALUATION_SEED_BASE - int(n_envs) + 1)
@@ -66,8 +77,13 @@ def make_training_env(
     frame_stack: int,
     normalize: Mapping[str, Any] | None,
     vec: str = "dummy",
+    curriculum: Any = None,
 ) -> tuple[Any, Any]:
-    """(vec env to train on, its ``VecNormalize`` or None): make_vec_env → VecFrameStack → VecNormalize."""
+    """(vec env to train on, its ``VecNormalize`` or None): make_vec_env → VecFrameStack → VecNormalize.
+
+    ``curriculum``: a :class:`spacecapture_env.curriculum.CurriculumSchedule` that every env (``vec`` "dummy"
+    only: one process, so one schedule) follows through a :class:`~spacecapture_env.curriculum.ToleranceCurriculum`.
+    """
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecFrameStack, VecNormalize
 
@@ -76,6 +92,8 @@ def make_training_env(
     check_training_seed(seed, n_envs)
     if vec not in VEC_KINDS:
         raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {vec!r}")
+    if curriculum is not None and vec != "dummy":
+        raise ValueError(f"a curriculum needs vec 'dummy' (one schedule for every env), got {vec!r}")
     if vec == "native":  # one process, N robots in one physics space; the same episodes as "dummy"
         from .native_vec import NativeVecEnv, make_native_vector_env
 
@@ -83,6 +101,8 @@ def make_training_env(
         venv.seed(seed)  # as make_vec_env: env i's first reset gets seed + i
     else:
         factory = functools.partial(make_env, env_id, dict(env_kwargs) if env_kwargs else None)
+        if curriculum is not None:
+            factory = functools.partial(_under_curriculum, factory, curriculum)
         venv = make_vec_env(
             factory,
             n_envs=n_envs,
@@ -97,6 +117,12 @@ def make_training_env(
         vecnorm = VecNormalize(venv, training=True, **normalize)
         venv = vecnorm
     return venv, vecnorm
+
+
+def _under_curriculum(factory: Any, schedule: Any) -> Any:
+    from spacecapture_env.curriculum import ToleranceCurriculum
+
+    return ToleranceCurriculum(factory(), schedule)
 
 
 # =========================================================================== evaluation during training

@@ -45,6 +45,11 @@ class Run:
         self.total: int = int(config["total_timesteps"])
         self.eval_rows: list[dict[str, Any]] = []
         self.checkpoints = self.dir / "checkpoints"
+        self.schedule: Any = None  # the tolerance curriculum's schedule (config "curriculum"), shared by the envs
+        if config.get("curriculum"):
+            from spacecapture_env.curriculum import CurriculumSchedule
+
+            self.schedule = CurriculumSchedule()
 
     # ---- metadata
     def write_meta(self) -> None:
@@ -61,6 +66,7 @@ class Run:
             "vecnormalize": self.config["hyperparams"]["normalize"] is not False,
             "command": self.meta.get("command"),
             "run_dir": str(self.dir),
+            **({"curriculum": self.schedule.state()} if self.schedule is not None else {}),
         }
 
     # ---- checkpoints
@@ -134,6 +140,8 @@ class Run:
             self.config["eval_seed"],
         )
         row = eval_row(model.num_timesteps, result, time.perf_counter() - start)
+        if self.schedule is not None:
+            row["curriculum_stage"] = self.schedule.stage  # the training envs' stage; the score is the strict test's
         row["aggregate"] = result["aggregate"]
         self.eval_rows.append(row)
         self.write_eval_log()
@@ -229,6 +237,7 @@ def _report_eval(row: Mapping[str, Any], bar: Any = None) -> None:
         f"[{row['timesteps']} steps] eval: success {100 * row['success_rate']:.0f}% of {row['episodes']}, "
         f"return {row['mean_return']:.2f}, time to capture {'–' if ttc is None else f'{ttc:.1f} s'}, "
         f"collisions {row['collisions']}"
+        + (f", curriculum stage {row['curriculum_stage']}" if "curriculum_stage" in row else "")
     )
     if bar is not None:
         bar.write(text)
@@ -273,6 +282,8 @@ def _learn(run: Run, model: Any, vecnorm: Any, fresh: bool, progress: bool) -> N
     )
     if run.eval_rows:
         run.meta["final_eval"] = {k: v for k, v in run.eval_rows[-1].items() if k != "aggregate"}
+    if run.schedule is not None:
+        run.meta["curriculum"] = run.schedule.state()
     run.write_meta()
 
 
@@ -377,7 +388,7 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
     seed = config["seed"] if fresh else resume_seed(config["seed"], resumes, hp["n_envs"])
     norm = normalize_kwargs(hp["normalize"], hp.get("gamma", 0.99))
     venv, vecnorm = make_training_env(
-        run.env_id, run.env_kwargs, hp["n_envs"], seed, run.frame_stack, norm, config["vec"]
+        run.env_id, run.env_kwargs, hp["n_envs"], seed, run.frame_stack, norm, config["vec"], run.schedule
     )
     try:
         cls = algorithm_class(run.algo)
@@ -411,6 +422,9 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
                 tensorboard_log=tb,
             )
             vecnorm = venv if vecnorm is not None else None
+            if run.schedule is not None:  # the stage and outcomes the checkpoint was taken at
+                sidecar = json.loads(Path(used["sidecar_path"]).read_text(encoding="utf-8"))
+                run.schedule.load_state(sidecar.get("curriculum") or {"stage": 0})
             run.meta["resumes"][-1].update({"from_timesteps": used["timesteps"], "skipped_checkpoints": skipped})
             run.write_meta()
             model.set_random_seed(seed)

@@ -23,6 +23,7 @@ each process keeps its own schedule)::
     venv = DummyVecEnv([lambda: ToleranceCurriculum(gym.make(ID), schedule) for _ in range(8)])
 
 Each episode's ``info`` carries ``curriculum_stage`` and the test in force.
+``spacecapture train --curriculum`` does this for any algorithm (``agents.training_env``).
 """
 
 from __future__ import annotations

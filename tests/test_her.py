@@ -100,3 +100,55 @@ def test_a_tiny_her_run_checkpoints_resumes_and_is_scored_by_the_evaluator(tmp_p
     report = evaluate(ENV_ID, str(run_dir / "model.zip"), 1, env_kwargs={**SHORT, "time_limit_s": 2.0}, progress=False)
     assert report["episodes"] == 1 and report["policy_details"]["algo"] == "tqc"
     assert Path(report["policy_details"]["path"]).name == "model.zip"
+
+
+def test_the_curriculum_sets_the_training_envs_test_and_hers_reward():
+    from agents.training_env import make_training_env
+    from spacecapture_env.curriculum import DEFAULT_STAGES, CurriculumSchedule
+
+    schedule = CurriculumSchedule()
+    venv, _ = make_training_env(ENV_ID, SHORT, 2, 0, 1, None, "dummy", schedule)
+    try:
+        gap = np.zeros((1, 4))
+        gap[0, 0], gap[0, 2] = 0.05, 0.5  # 5 cm and 0.5 m/s: within stage 0's test, far outside the strict one
+        venv.reset()
+        assert venv.env_method("compute_reward", gap, np.zeros((1, 4)), None) == [np.array([0.0])] * 2
+        assert venv.get_attr("capture_test") == [DEFAULT_STAGES[0]] * 2
+        schedule.stage = len(DEFAULT_STAGES) - 1  # every env follows the shared schedule at its next reset
+        venv.reset()
+        assert venv.env_method("compute_reward", gap, np.zeros((1, 4)), None) == [np.array([-1.0])] * 2
+        assert venv.get_attr("capture_test") == [DEFAULT_STAGES[-1]] * 2
+    finally:
+        venv.close()
+    with pytest.raises(ValueError, match="curriculum needs vec 'dummy'"):
+        make_training_env(ENV_ID, SHORT, 2, 0, 1, None, "native", schedule)
+
+
+def test_a_curriculum_run_records_its_schedule_and_resumes_at_its_stage(tmp_path):
+    import json
+
+    import yaml
+
+    from agents.train import TrainOptions, prepare_training, resume, train
+
+    with pytest.raises(ValueError, match="--curriculum needs --vec dummy"):
+        prepare_training(TrainOptions("sac", 64, ENV_ID, hyperparams=str(HER_FILE), env_kwargs=SHORT,
+                                      vec="subproc", curriculum=True, run_dir=str(tmp_path / "bad")))  # fmt: skip
+    run_dir = tmp_path / "her"
+    options = TrainOptions(
+        "sac", 80, ENV_ID, hyperparams=str(HER_FILE), overrides=TINY, env_kwargs=SHORT, run_dir=str(run_dir),
+        eval_every=0, checkpoint_every=60, curriculum=True, progress=False, command=["spacecapture", "train"],
+    )  # fmt: skip
+    train(options)
+    sidecar = run_dir / "checkpoints" / "step_0000000080.json"
+    state = json.loads(sidecar.read_text())["curriculum"]
+    assert state["stage"] == 0 and state["episodes"] == 2  # two 30-decision episodes finished in 80 steps
+    assert load_yaml_file(run_dir / "meta.json", "meta")["curriculum"] == state
+    # A resume continues from the checkpoint's stage, not from stage 0.
+    sidecar.write_text(json.dumps({**json.loads(sidecar.read_text()), "curriculum": {**state, "stage": 2}}))
+    config = load_yaml_file(run_dir / "config.yml", "config")
+    config["total_timesteps"] = 110
+    (run_dir / "config.yml").write_text(yaml.safe_dump(config))
+    resume(run_dir, progress=False, command=["spacecapture", "train", "--resume", str(run_dir)])
+    meta = load_yaml_file(run_dir / "meta.json", "meta")
+    assert meta["curriculum"]["stage"] == 2 and meta["curriculum"]["episodes"] == 3
