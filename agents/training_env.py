@@ -92,8 +92,8 @@ def make_training_env(
     check_training_seed(seed, n_envs)
     if vec not in VEC_KINDS:
         raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {vec!r}")
-    if curriculum is not None and vec != "dummy":
-        raise ValueError(f"a curriculum needs vec 'dummy' (one schedule for every env), got {vec!r}")
+    # The env side is ToleranceCurriculum's own check (a TypeError naming set_capture_test).
+    check_curriculum(curriculum is not None, vec, True, env_id)
     if vec == "native":  # one process, N robots in one physics space; the same episodes as "dummy"
         from .native_vec import NativeVecEnv, make_native_vector_env
 

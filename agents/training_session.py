@@ -423,8 +423,9 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
             )
             vecnorm = venv if vecnorm is not None else None
             if run.schedule is not None:  # the stage and outcomes the checkpoint was taken at
-                sidecar = json.loads(Path(used["sidecar_path"]).read_text(encoding="utf-8"))
-                run.schedule.load_state(sidecar.get("curriculum") or {"stage": 0})
+                from .sb3_loading import read_sidecar
+
+                run.schedule.load_state(read_sidecar(used["model_path"]).get("curriculum") or {"stage": 0})
             run.meta["resumes"][-1].update({"from_timesteps": used["timesteps"], "skipped_checkpoints": skipped})
             run.write_meta()
             model.set_random_seed(seed)

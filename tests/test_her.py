@@ -120,7 +120,7 @@ def test_the_curriculum_sets_the_training_envs_test_and_hers_reward():
         assert venv.get_attr("capture_test") == [DEFAULT_STAGES[-1]] * 2
     finally:
         venv.close()
-    with pytest.raises(ValueError, match="curriculum needs vec 'dummy'"):
+    with pytest.raises(ValueError, match="--curriculum needs --vec dummy"):
         make_training_env(ENV_ID, SHORT, 2, 0, 1, None, "native", schedule)
 
 
