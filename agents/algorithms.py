@@ -39,11 +39,19 @@ class Algorithm:
     policies: tuple[str, ...]
     policy_module: str  # module of those policies' class, as a zip's plain copy of the pickle names it
     trainable: bool = False  # a choice of spacecapture train (a schema and agents/hyperparams/<name>.yml)
+    # "module:Class", a subclass of the default policy that computes the same numbers faster: training builds it
+    # for the default alias and the safe loader rebuilds either class as it (agents/lstm_policy.py says why).
+    fast_policy: str = ""
     behaviour_cloning: bool = False  # agents.bc.pretrain knows its actor (--bc-demos)
 
     @property
     def default_policy(self) -> str:
         return self.policies[0]
+
+    @property
+    def policy_modules(self) -> tuple[str, ...]:
+        """Modules a saved zip's policy class may come from: its library's, and the fast policy's if any."""
+        return (self.policy_module, self.fast_policy.split(":")[0]) if self.fast_policy else (self.policy_module,)
 
 
 _SPECS = (
@@ -68,6 +76,7 @@ _SPECS = (
     Algorithm(
         name="ppo_lstm", package=SB3_CONTRIB, class_name="RecurrentPPO", off_policy=False, recurrent=True,
         policies=("MlpLstmPolicy",), policy_module="sb3_contrib.common.recurrent.policies", trainable=True,
+        fast_policy="agents.lstm_policy:SegmentedLstmPolicy",
     ),
     # Loadable for evaluation only (models trained elsewhere): no schema, no hyper-parameter file.
     Algorithm(
@@ -116,13 +125,28 @@ def algorithm_class(name: str) -> Any:
     return getattr(_import(spec.package), spec.class_name)
 
 
+def fast_policy_class(name: str) -> Any:
+    """``name``'s :attr:`Algorithm.fast_policy` class, imported now; None if it has none."""
+    spec = algorithm(name)
+    if not spec.fast_policy:
+        return None
+    module, class_name = spec.fast_policy.split(":")
+    return getattr(_import(module), class_name)
+
+
+def training_policy(name: str, alias: str) -> Any:
+    """The policy for ``name``'s constructor: the default alias's fast equivalent (if any), else ``alias`` itself."""
+    spec = algorithm(name)
+    return fast_policy_class(name) if alias == spec.default_policy and spec.fast_policy else alias
+
+
 def algorithm_of_policy_module(module: str, data: Mapping[str, Any]) -> str | None:
     """The algorithm whose policies live in ``module`` (a saved zip's policy class); None if none or unsure.
 
     PPO and A2C share SB3's ``common.policies``: PPO's zip stores its
     ``clip_range``, A2C's does not.
     """
-    names = [name for name, spec in ALGORITHMS.items() if spec.policy_module == module]
+    names = [name for name, spec in ALGORITHMS.items() if module in spec.policy_modules]
     if set(names) == {"ppo", "a2c"}:
         return "ppo" if "clip_range" in data else "a2c"
     if set(names) == {"td3", "ddpg"}:
@@ -142,4 +166,6 @@ __all__ = [
     "algorithm",
     "algorithm_class",
     "algorithm_of_policy_module",
+    "fast_policy_class",
+    "training_policy",
 ]

@@ -282,7 +282,7 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
 
     import torch
 
-    from agents.algorithms import algorithm_class
+    from agents.algorithms import algorithm_class, training_policy
     from agents.normalization import apply_normalization, read_normalization
     from agents.safe_load import load_sb3_model
 
@@ -342,7 +342,14 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
         done = int(state["timesteps"])
         run["last_selected"] = done
     else:
-        model = model_class(policy, vecnorm, seed=args.seed, policy_kwargs=policy_kwargs, device="cpu", **PPO_KWARGS)
+        model = model_class(
+            training_policy(algo, policy),
+            vecnorm,
+            seed=args.seed,
+            policy_kwargs=policy_kwargs,
+            device="cpu",
+            **PPO_KWARGS,
+        )
         done = 0
     run["start"] = time.perf_counter()
     remaining = args.timesteps - done

@@ -46,7 +46,15 @@ from typing import Any
 
 import numpy as np
 
-from .algorithms import ALGORITHM_NAMES, ALGORITHMS, SB3, algorithm, algorithm_class, algorithm_of_policy_module
+from .algorithms import (
+    ALGORITHM_NAMES,
+    ALGORITHMS,
+    SB3,
+    algorithm,
+    algorithm_class,
+    algorithm_of_policy_module,
+    fast_policy_class,
+)
 from .replay_buffers import HER_BUFFER_CLASS, load_replay_buffer_npz, replay_buffer_bytes
 
 MAX_ARCHIVE_BYTES = 1 << 30  # uncompressed size of a model zip: our largest (SAC 256×256) is under 4 MB
@@ -180,17 +188,31 @@ def guess_algo(data: Mapping[str, Any]) -> str | None:
 
 # --------------------------------------------------------------------------- rebuilding the serialized fields
 def _class_name(readable: Mapping[str, Any]) -> str | None:
+    """The class's name from its own functions' reprs (``__init__``'s first; None unless they agree)."""
     match = re.match(r"<function (\w+)\.__init__ at ", str(readable.get("__init__", "")))
-    return match.group(1) if match else None
+    if match:
+        return match.group(1)
+    names = {m.group(1) for value in readable.values() for m in re.finditer(r"<function (\w+)\.\w+ at ", str(value))}
+    return names.pop() if len(names) == 1 else None
 
 
-def _policy_class(cls: Any, data: Mapping[str, Any], policies: tuple[str, ...]) -> Any:
-    """The class of one of the policy aliases ``policies`` of ``cls`` that ``data`` names, else refused."""
+def _policy_class(cls: Any, data: Mapping[str, Any], policies: tuple[str, ...], fast: Any = None) -> Any:
+    """The class of one of the policy aliases ``policies`` of ``cls`` that ``data`` names, else refused.
+
+    ``fast`` (the algorithm's :attr:`~agents.algorithms.Algorithm.fast_policy`
+    class, computing the same numbers) is accepted too, and returned in place
+    of the default alias's class.
+    """
     readable = _readable(data, "policy_class")
+
+    def named(expected: Any) -> bool:
+        return readable.get("__module__") == expected.__module__ and _class_name(readable) == expected.__name__
+
     for alias in policies:
-        expected = cls.policy_aliases[alias]
-        if readable.get("__module__") == expected.__module__ and _class_name(readable) == expected.__name__:
-            return expected
+        if named(cls.policy_aliases[alias]):
+            return fast if fast is not None and alias == policies[0] else cls.policy_aliases[alias]
+    if fast is not None and named(fast):
+        return fast
     allowed = ", ".join(f"{a} ({cls.policy_aliases[a].__module__}.{cls.policy_aliases[a].__name__})" for a in policies)
     raise PickleRefusedError(
         f"the policy class is {readable.get('__module__')}.{_class_name(readable)}, not {cls.__name__}'s "
@@ -303,18 +325,20 @@ def replacements(
     action_space: Any,
     training: Mapping[str, Any] | None = None,
     policies: tuple[str, ...] = ("MlpPolicy",),
+    fast_policy: Any = None,
 ) -> dict[str, Any]:
     """``custom_objects`` for SB3's ``load``: a replacement for every serialized field of ``data``.
 
     ``training`` holds the run's own SB3 keyword values (learning_rate,
     clip_range, train_freq, action_noise, ...), used before anything read
-    from the file; ``policies`` are the policy aliases of ``cls`` accepted.
+    from the file; ``policies`` are the policy aliases of ``cls`` accepted,
+    and ``fast_policy`` the default alias's faster equivalent, if any.
     ``PickleRefusedError`` names a field that cannot be rebuilt.
     """
     training = dict(training or {})
     _check_sizes(data)
     out: dict[str, Any] = {
-        "policy_class": _policy_class(cls, data, policies),
+        "policy_class": _policy_class(cls, data, policies, fast_policy),
         "observation_space": observation_space,
         "action_space": action_space,
         "policy_kwargs": _policy_kwargs(data),
@@ -389,7 +413,8 @@ def load_sb3_model(
     custom: dict[str, Any] | None = None
     if not trust_pickle:
         try:
-            custom = replacements(cls, data, observation_space, action_space, training, spec.policies)
+            fast = fast_policy_class(spec.name)
+            custom = replacements(cls, data, observation_space, action_space, training, spec.policies, fast)
         except PickleRefusedError as exc:
             raise PickleRefusedError(f"model {str(path)!r}: {exc}; refused, {TRUST_HINT}") from None
         except ValueError as exc:

@@ -23,7 +23,7 @@ import numpy as np
 
 from spacecapture_env.io import atomic_write_bytes, atomic_write_text
 
-from .algorithms import OFF_POLICY, algorithm_class
+from .algorithms import OFF_POLICY, algorithm_class, training_policy
 from .hyperparam_schema import model_kwargs, normalize_kwargs
 from .run_folder import read_latest_checkpoint
 from .run_metadata import _json_text, _now, env_short_name, write_model
@@ -395,7 +395,8 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
         tb = _tensorboard_dir(run.dir)
         if fresh:
             kwargs = model_kwargs(hp, run.algo, int(np.prod(venv.action_space.shape)))
-            model = cls(hp["policy"], venv, seed=seed, device=config["device"], tensorboard_log=tb, verbose=0, **kwargs)
+            policy = training_policy(run.algo, hp["policy"])  # RecurrentPPO's: agents/lstm_policy.py
+            model = cls(policy, venv, seed=seed, device=config["device"], tensorboard_log=tb, verbose=0, **kwargs)
             if config["bc_demos"]:
                 demonstrations = _behaviour_cloning(run, model, vecnorm, config)
                 if config.get("dagger"):  # only here, in a fresh session: a resume never runs DAgger again
