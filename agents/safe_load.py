@@ -428,6 +428,17 @@ def load_sb3_model(
         raise ValueError(f"model {str(path)!r} cannot be loaded as {algo}: {type(exc).__name__}: {exc}") from None
 
 
+def refuse_pickled_checkpoint(checkpoint: Mapping[str, Any]) -> None:
+    """``PickleRefusedError`` if ``checkpoint`` keeps statistics or a replay buffer in the old pickled formats."""
+    files = (checkpoint["vecnormalize_path"], checkpoint["replay_buffer_path"])
+    pickled = [p for p in files if p and p.endswith(".pkl")]
+    if pickled:
+        raise PickleRefusedError(
+            f"checkpoint {checkpoint['stem']} keeps {', '.join(Path(p).name for p in pickled)} as pickles (an older "
+            f"version's format), which can run code when loaded; refused, {TRUST_HINT}"
+        )
+
+
 # --------------------------------------------------------------------------- replay buffers
 def load_replay_buffer(model: Any, path: str | os.PathLike, trust_pickle: bool = False) -> None:
     """Fill ``model.replay_buffer`` from :func:`replay_buffer_bytes`' ``.npz`` (or, trusted, SB3's pickle)."""
@@ -452,6 +463,7 @@ __all__ = [
     "load_replay_buffer",
     "load_sb3_model",
     "read_model_data",
+    "refuse_pickled_checkpoint",
     "replacements",
     "replay_buffer_bytes",
     "sb3_classes",

@@ -157,6 +157,7 @@ from .run_folder import (
     sound_checkpoints,
 )
 from .run_metadata import _now, _yaml_text, default_run_dir, git_state, run_metadata, write_model
+from .safe_load import refuse_pickled_checkpoint
 from .safe_yaml import load_yaml_file
 from .training_env import VEC_KINDS, check_curriculum, check_training_seed, evaluate_model, make_training_env
 from .training_session import Run, _train_session
@@ -419,24 +420,12 @@ def prepare_resume(run_dir: str | os.PathLike) -> tuple[dict[str, Any], dict[str
     return config, meta
 
 
-def _refuse_pickles(checkpoint: Mapping[str, Any]) -> None:
-    """``PickleRefusedError`` if ``checkpoint`` keeps statistics or a replay buffer in the old pickled formats."""
-    from .safe_load import TRUST_HINT, PickleRefusedError
-
-    files = (checkpoint["vecnormalize_path"], checkpoint["replay_buffer_path"])
-    pickled = [p for p in files if p and p.endswith(".pkl")]
-    if pickled:
-        raise PickleRefusedError(
-            f"checkpoint {checkpoint['stem']} keeps {', '.join(Path(p).name for p in pickled)} as pickles (an older "
-            f"version's format), which can run code when loaded; refused, {TRUST_HINT}"
-        )
-
-
 def resume(
     run_dir: str | os.PathLike,
     progress: bool = True,
     command: Sequence[str] | None = None,
     trust_pickle: bool = False,
+    total_timesteps: int | None = None,
 ) -> Path:
     """Continue the run in ``run_dir`` from its newest sound checkpoint to its total timesteps; returns the run dir.
 
@@ -444,6 +433,9 @@ def resume(
     :class:`~agents.run_folder.RunLockedError`); a run without a sound
     checkpoint starts over from step 0 with its ``config.yml``.
     ``trust_pickle`` allows old pickled statistics and replay buffers.
+    ``total_timesteps`` (``--timesteps``) sets a new total, above the
+    checkpoint's steps: a finished run goes on, recorded in ``config.yml``
+    and the resume's entry in ``meta.json``.
     """
     folder = Path(run_dir)
     prepare_resume(folder)
@@ -453,14 +445,22 @@ def resume(
         normalizes = config["hyperparams"]["normalize"] is not False
         sound, damaged = sound_checkpoints(folder, normalizes, first_only=True)
         if sound and not trust_pickle:
-            _refuse_pickles(sound[0])  # before anything is written: a refused resume leaves no trace
+            refuse_pickled_checkpoint(sound[0])  # before anything is written: a refused resume leaves no trace
+        done = sound[0]["timesteps"] if sound else 0
+        if total_timesteps is not None and (not _is_int(total_timesteps) or total_timesteps <= done):
+            raise ValueError(f"--timesteps with --resume must be an int above the checkpoint's {done} steps, "
+                             f"got {total_timesteps!r}")  # fmt: skip
+        if not sound and not restartable(folder, normalizes):
+            raise ValueError(f"--resume {str(folder)!r}: no sound checkpoint ({'; '.join(damaged)})")
+        previous_total = int(config["total_timesteps"])
+        if total_timesteps is not None and total_timesteps != previous_total:
+            config["total_timesteps"] = meta["total_timesteps"] = int(total_timesteps)
+            atomic_write_text(folder / "config.yml", _yaml_text(config))
         command = [str(c) for c in (command or sys.argv)]
         previous = (folder / "command.txt").read_text(encoding="utf-8") if (folder / "command.txt").is_file() else ""
         atomic_write_text(folder / "command.txt", previous + shlex.join(command) + "\n")
         meta["completed"] = False
         if not sound:
-            if not restartable(folder, normalizes):
-                raise ValueError(f"--resume {str(folder)!r}: no sound checkpoint ({'; '.join(damaged)})")
             print(f"note: {folder} has no sound checkpoint (a run stopped early): starting it over", flush=True)
             clear_for_restart(folder, keep=("config.yml", "command.txt", "meta.json"))
             meta.setdefault("restarts", []).append({"time": _now(), "command": command, "damaged": damaged})
@@ -468,8 +468,9 @@ def resume(
             run.write_meta()
             return _train_session(run, fresh=True, progress=progress)
         meta.setdefault("resumes", []).append(
-            {"time": _now(), "from_timesteps": sound[0]["timesteps"], "command": command, "git_commit": git_state()[0]}
-        )
+            {"time": _now(), "from_timesteps": done, "command": command, "git_commit": git_state()[0],
+             **({"total_timesteps": [previous_total, int(total_timesteps)]} if total_timesteps is not None else {})}
+        )  # fmt: skip
         run = Run(folder, config, meta, trust_pickle=trust_pickle)
         run.write_meta()
         return _train_session(run, fresh=False, progress=progress)

@@ -52,7 +52,8 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         type=positive_int,
         default=None,
-        help="env steps in all (default: the hyper-parameter file's n_timesteps)",
+        help="env steps in all (default: the hyper-parameter file's n_timesteps); with --resume: the run's new "
+        "total, above its checkpoint's steps (a finished run goes on)",
     )
     parser.add_argument(
         "--seed",
@@ -252,7 +253,7 @@ def run_train_command(args: argparse.Namespace, parser: argparse.ArgumentParser)
             given = [
                 "--set" if name == "overrides" else f"--{name.replace('_', '-')}"
                 for name in RUN_OPTIONS
-                if getattr(args, name) is not None
+                if getattr(args, name) is not None and name != "timesteps"
             ]
             if given:
                 raise ValueError(f"--resume takes its settings from RUN_DIR/config.yml; drop {', '.join(given)}")
@@ -267,8 +268,9 @@ def run_train_command(args: argparse.Namespace, parser: argparse.ArgumentParser)
     try:
         if args.resume is not None:
             run_dir = resume(
-                args.resume, progress=not args.no_progress, command=command, trust_pickle=args.trust_pickle
-            )
+                args.resume, progress=not args.no_progress, command=command, trust_pickle=args.trust_pickle,
+                total_timesteps=args.timesteps,
+            )  # fmt: skip
         else:
             run_dir = train(options)
     except ValueError as exc:  # a refusal (lock, pickle) or a failure with its cause named: no traceback

@@ -307,8 +307,11 @@ def test_killed_run_leaves_a_loadable_checkpoint_and_resumes(tmp_path, capsys):
     assert not (run_dir / "model.zip").exists()
 
     with pytest.raises(SystemExit):  # --resume takes its settings from the run
-        main(["train", "--resume", str(run_dir), "--timesteps", "10"])
+        main(["train", "--resume", str(run_dir), "--seed", "3"])
     assert "config.yml" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # a new total must lie beyond the checkpoint
+        main(["train", "--resume", str(run_dir), "--timesteps", str(pointer["timesteps"])])
+    assert f"above the checkpoint's {pointer['timesteps']} steps" in capsys.readouterr().err
 
     assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
     sidecar = json.loads((run_dir / "model.json").read_text())
@@ -367,12 +370,14 @@ def test_resume_of_an_off_policy_run_keeps_its_replay_buffer(runs, tmp_path):
 
     run_dir = tmp_path / "sac"
     shutil.copytree(runs["sac"], run_dir)
-    config = yaml.safe_load((run_dir / "config.yml").read_text())
-    config["total_timesteps"] = 384  # a longer run than the one that finished at 256
-    (run_dir / "config.yml").write_text(yaml.safe_dump(config))
-    assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
+    # --timesteps: a longer run than the one that finished at 256 goes on from its last checkpoint
+    assert main(["train", "--resume", str(run_dir), "--timesteps", "384", "--no-progress"]) == 0
     pointer = read_latest_checkpoint(run_dir)
     assert pointer["timesteps"] == 384
+    assert yaml.safe_load((run_dir / "config.yml").read_text())["total_timesteps"] == 384
+    meta = json.loads((run_dir / "meta.json").read_text())
+    assert meta["completed"] and meta["total_timesteps"] == 384
+    assert [(r["from_timesteps"], r["total_timesteps"]) for r in meta["resumes"]] == [(256, [256, 384])]
     with np.load(pointer["replay_buffer_path"], allow_pickle=False) as buffer:
         assert int(buffer["pos"]) == 384  # 256 transitions loaded from the checkpoint + 128 new ones
         assert buffer["observations"].shape[0] == 384
