@@ -1,17 +1,20 @@
 """The SAC + HER table of report.md from the evaluation files beside this script.
 
-    python results/learner/her/summarize.py
+    python results/learner/her/summarize.py [--budget 200k]
 
 Reads ``sac-her-Paper-sS.json`` (``spacecapture evaluate`` on 100 evaluation episodes) and
 ``sac-her-Paper-sS.eval_log.csv`` (the run's 5-episode evaluations every 10 k steps) for every seed
-present, and the expert's ``../cpc-Paper-Learn.json`` on the same episodes; prints the markdown
+present (with ``--budget B``: ``sac-her-Paper-sS-B.json`` and ``sac-her-Paper-sS-B.eval_log.csv``),
+and the expert's ``../cpc-Paper-Learn.json`` on the same episodes; prints the markdown
 table with rliable's IQM over seeds and its stratified-bootstrap interval.
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
+import re
 import statistics
 import sys
 from pathlib import Path
@@ -23,13 +26,18 @@ from agents.robust_stats import stratified_bootstrap_iqm  # noqa: E402
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--budget", default="", help="the files' budget suffix, e.g. 200k (default: none)")
+    budget = parser.parse_args().budget
+    suffix = f"-{budget}" if budget else ""
     rows, scores = [], []
-    for path in sorted(HERE.glob("sac-her-Paper-s*.json")):
-        seed = path.stem.rsplit("-s", 1)[1]
+    pattern = re.compile(rf"sac-her-Paper-s(\d+){re.escape(suffix)}\.json")
+    for path in sorted(p for p in HERE.glob("sac-her-Paper-s*.json") if pattern.fullmatch(p.name)):
+        seed = pattern.fullmatch(path.name).group(1)
         run = json.loads(path.read_text())
         agg = run["aggregate"]
         errors = [e["final_capture_error"] for e in run["per_episode"]]
-        log = list(csv.DictReader((HERE / f"{path.stem}.eval_log.csv").open()))
+        log = list(csv.DictReader((HERE / f"{path.stem}.eval_log.csv").open()))  # the run's log up to that budget
         closest = min(float(r["mean_final_capture_error_m"]) for r in log)
         success = 100.0 * agg["success_rate"]["mean"]
         reasons = agg["termination_reasons"]
