@@ -5,10 +5,12 @@ LSTM once per time step, in Python, whenever *any* element of the padded
 minibatch marks an episode start.  Its rollout buffer splits sequences at
 episode starts, so in a gradient update an episode start can only be the
 *first* step of a sequence, and nearly every minibatch holds one: the slow
-loop is the common case.  Measured on this project's recipe (8 envs ×
-256 steps, minibatch 256, 10 epochs, 256-unit LSTMs for actor and critic,
-``SpaceCapture-Paper-Learn-v1``, one torch thread, 2-core x86_64 with one
-core busy): 74 env-steps/s with the loop, 338 with :class:`SegmentedLstmPolicy`.
+loop is the common case.  Measured on this project's recipe settings
+(``python results/learner/lstm-1M/bench_segmented.py``: 8 envs × 256 steps,
+minibatch 256, 10 epochs, 256-unit LSTMs for actor and critic,
+``SpaceCapture-Paper-Learn-v1``, one torch thread, 2-core x86_64 with a
+training on the other core): 117 env-steps/s with the loop, 700 with
+:class:`SegmentedLstmPolicy`.
 
 The numbers are the same: a start at a sequence's first step only zeroes the
 state that sequence begins from, so that state is masked once and the whole

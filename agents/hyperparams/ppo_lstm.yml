@@ -4,8 +4,8 @@
 # and by `spacecapture train --algo ppo_lstm`, which reads them without eval (agents/hyperparam_schema.py; unknown
 # keys are errors).  RecurrentPPO (sb3-contrib) is PPO with an LSTM between the observation and the actor and
 # critic heads; the evaluator carries its state through an episode and resets it at each episode start.
-# spacecapture train builds MlpLstmPolicy as agents/lstm_policy.py's SegmentedLstmPolicy (same numbers, ≈ 4.5×
-# faster training); rl_zoo3 builds sb3-contrib's own class.
+# spacecapture train builds MlpLstmPolicy as agents/lstm_policy.py's SegmentedLstmPolicy (same numbers, ≈ 6×
+# faster training: results/learner/lstm-1M/bench_segmented.py); rl_zoo3 builds sb3-contrib's own class.
 # Top-level keys are env ids or "default": as in rl_zoo3 an env's own section, if any, replaces "default" whole
 # (no merging); `spacecapture train --set KEY=VALUE` applies last.  Strings that rl_zoo3 evaluates (policy_kwargs)
 # may hold literals, dict(...) and nn.Tanh / nn.ReLU / nn.ELU only.  Behaviour cloning (--bc-demos) does not
