@@ -136,8 +136,8 @@ def fast_policy_class(name: str) -> Any:
 
 def training_policy(name: str, alias: str) -> Any:
     """The policy for ``name``'s constructor: the default alias's fast equivalent (if any), else ``alias`` itself."""
-    spec = algorithm(name)
-    return fast_policy_class(name) if alias == spec.default_policy and spec.fast_policy else alias
+    fast = fast_policy_class(name)
+    return fast if fast is not None and alias == algorithm(name).default_policy else alias
 
 
 def algorithm_of_policy_module(module: str, data: Mapping[str, Any]) -> str | None:

@@ -84,7 +84,7 @@ def test_training_updates_are_sb3_contribs():
     moved = 0.0
     initial = _trained(SegmentedLstmPolicy, steps=0).policy.state_dict()
     for key in ours_params:
-        th.testing.assert_close(ours_params[key], theirs_params[key], rtol=1e-4, atol=1e-5)
+        th.testing.assert_close(ours_params[key], theirs_params[key], rtol=1e-6, atol=1e-6)  # seen: 1.5e-8
         moved = max(moved, float((ours_params[key] - initial[key]).abs().max()))
     assert moved > 1e-3  # the updates did change the weights: the comparison is not of two initial policies
 
