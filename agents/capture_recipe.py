@@ -13,7 +13,9 @@ The recipe (its measurements: ``results/learner/report.md``):
   expert's filter estimate in the observation — ``spacecapture_env.LEARNER_KWARGS``);
 * :class:`spacecapture_env.curriculum.ToleranceCurriculum` on the training
   envs, one schedule shared by all (0.10 m → 0.05 → 0.02 → the strict 0.01 m,
-  0.02 m/s);
+  0.02 m/s); ``--path-curriculum`` uses its path stages instead
+  (:data:`~spacecapture_env.curriculum.PATH_STAGES`: the paper's path first,
+  the env's own paths mixed in as the learner succeeds, then the tolerances);
 * PPO (:data:`PPO_KWARGS`), VecNormalize on observations and rewards;
   ``--algo ppo_lstm`` is sb3-contrib's RecurrentPPO with the same update
   settings and network widths, an LSTM (:data:`LSTM_HIDDEN`) before the
@@ -53,7 +55,7 @@ import gymnasium as gym
 import numpy as np
 
 import spacecapture_env
-from spacecapture_env.curriculum import CurriculumSchedule, ToleranceCurriculum
+from spacecapture_env.curriculum import DEFAULT_STAGES, PATH_STAGES, CurriculumSchedule, ToleranceCurriculum
 from spacecapture_env.io import atomic_write_bytes, atomic_write_text
 
 from .residual import (
@@ -235,6 +237,9 @@ def add_recipe_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--select-every", type=int, default=25_000)
     parser.add_argument("--select-episodes", type=int, default=5)
     parser.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    parser.add_argument("--path-curriculum", action="store_true",
+                        help="from scratch: the paper's path first, the env's own paths mixed in as the learner "
+                             "succeeds (spacecapture_env.curriculum.PATH_STAGES)")  # fmt: skip
     parser.add_argument("--residual-on", choices=RESIDUAL_EXPERTS, default=None,
                         help="learn a correction added to this scripted expert's action (expert-guided)")  # fmt: skip
     parser.add_argument("--residual-scale", type=float, default=DEFAULT_SCALE,
@@ -273,6 +278,8 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
     if args.timesteps < 1 or args.select_every < 1 or not 1 <= args.select_episodes <= SELECTION_SEED_STRIDE:
         parser.error("--timesteps and --select-every must be ≥ 1, --select-episodes in [1, 10000]")
     residual = None
+    if args.path_curriculum and (args.residual_on is not None or args.env == "SpaceCapture-Paper-Learn-v1"):
+        parser.error("--path-curriculum trains from scratch on an env with its own paths (not Paper, no --residual-on)")
     if args.residual_on is not None:
         try:
             expert, scale = check_residual_settings(args.residual_on, args.residual_scale)
@@ -301,7 +308,11 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
         if algo not in RECIPE_ALGOS:
             parser.error(f"--resume: {str(run_dir)!r} holds a {algo!r} run; the recipe trains {list(RECIPE_ALGOS)}")
     model_class = algorithm_class(algo)
-    schedule = CurriculumSchedule()
+    stages = PATH_STAGES if args.path_curriculum else DEFAULT_STAGES
+    if args.resume:  # a resumed run keeps its own curriculum (states before 2026-12-16 hold no stages: the default)
+        saved = json.loads(state_path.read_text(encoding="utf-8"))["curriculum"].get("stages")
+        stages = DEFAULT_STAGES if saved is None else [tuple(stage) for stage in saved]
+    schedule = CurriculumSchedule(stages)
     vecnorm = training_envs(args.env, args.seed, N_ENVS, schedule, residual)
     run: dict[str, Any] = {
         "dir": run_dir,

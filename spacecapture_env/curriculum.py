@@ -24,6 +24,27 @@ each process keeps its own schedule)::
 
 Each episode's ``info`` carries ``curriculum_stage`` and the test in force.
 ``spacecapture train --curriculum`` does this for any algorithm (``agents.training_env``).
+
+A path curriculum as well (:data:`PATH_STAGES`, ``spacecapture recipe
+--path-curriculum``): a stage may carry a third entry, the share of episodes
+on the env's own scenario sampler; the others run one fixed *anchor*
+scenario (default the paper's §4 case, :data:`~spacecapture_env.scenario.PAPER_SCENARIO`).
+Why: from scratch, PPO learns to capture on the paper's one path but never
+comes within 0.10 m of a target on random paths, where the loose stage's
+reward would begin (``results/learner/scratch-random``); the anchor path
+teaches the approach first and the random paths come in as it succeeds::
+
+    stage  tolerance  speed bound  share of the env's own paths
+    0      0.10 m     none         0     (the anchor path only)
+    1      0.10 m     none         0.25
+    2      0.10 m     none         0.5
+    3      0.10 m     none         1     (the env's paths only, as evaluated)
+    4–6    0.05 → 0.02 → 0.01 m, 0.10 → 0.05 → 0.02 m/s, share 1
+
+Every episode of a stage counts toward moving on, anchor or not.  Which path
+an episode runs is drawn from the wrapper's own generator, seeded by
+``reset(seed=...)`` (apart from the env's ``np_random``, whose draws it does
+not touch); ``info["curriculum_anchor_path"]`` says which it was.
 """
 
 from __future__ import annotations
@@ -33,10 +54,23 @@ from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from .config import check_range
+from .scenario import PAPER_SCENARIO
 
 DEFAULT_STAGES: tuple[tuple[float, float], ...] = ((0.10, 1.0), (0.05, 0.10), (0.02, 0.05), (0.01, 0.02))
+# (tolerance m, speed bound m/s, share of the env's own paths): the anchor path first, then the env's paths.
+PATH_STAGES: tuple[tuple[float, float, float], ...] = (
+    (0.10, 1.0, 0.0),
+    (0.10, 1.0, 0.25),
+    (0.10, 1.0, 0.5),
+    (0.10, 1.0, 1.0),
+    (0.05, 0.10, 1.0),
+    (0.02, 0.05, 1.0),
+    (0.01, 0.02, 1.0),
+)
+ANCHOR_STREAM = 0x5CA7  # SeedSequence key of the anchor-path draws, apart from the env's own stream
 DEFAULT_WINDOW = 20  # episodes
 DEFAULT_THRESHOLD = 0.6  # success rate over the window that moves the curriculum on
 
@@ -50,15 +84,17 @@ class CurriculumSchedule:
         window: int = DEFAULT_WINDOW,
         threshold: float = DEFAULT_THRESHOLD,
     ) -> None:
+        shape = "(tolerance_m, speed_max_m_s) or (tolerance_m, speed_max_m_s, sampled_share)"
         if not isinstance(stages, Sequence) or len(stages) == 0:
-            raise ValueError("CurriculumSchedule.stages must be a non-empty sequence of (tolerance_m, speed_m_s)")
+            raise ValueError(f"CurriculumSchedule.stages must be a non-empty sequence of {shape}")
         checked = []
         for i, stage in enumerate(stages):
-            if not isinstance(stage, Sequence) or len(stage) != 2:
-                raise ValueError(f"CurriculumSchedule.stages[{i}] must be (tolerance_m, speed_max_m_s), got {stage!r}")
+            if not isinstance(stage, Sequence) or len(stage) not in (2, 3):
+                raise ValueError(f"CurriculumSchedule.stages[{i}] must be {shape}, got {stage!r}")
             tol = check_range("CurriculumSchedule", f"stages[{i}][0]", stage[0], 1e-4, 0.5, "m")
             speed = check_range("CurriculumSchedule", f"stages[{i}][1]", stage[1], 1e-4, 1.0, "m/s")
-            checked.append((tol, speed))
+            share = check_range("CurriculumSchedule", f"stages[{i}][2]", stage[2], 0.0, 1.0) if len(stage) == 3 else 1.0
+            checked.append((tol, speed, share))
         if isinstance(window, bool) or not isinstance(window, int) or not 1 <= window <= 10_000:
             raise ValueError(f"CurriculumSchedule.window must be an int in [1, 10000], got {window!r}")
         self.threshold = check_range("CurriculumSchedule", "threshold", threshold, 0.0, 1.0)
@@ -72,7 +108,12 @@ class CurriculumSchedule:
     @property
     def test(self) -> tuple[float, float]:
         """(tolerance m, speed bound m/s) of the current stage."""
-        return self.stages[self.stage]
+        return self.stages[self.stage][:2]
+
+    @property
+    def sampled_share(self) -> float:
+        """Share of the current stage's episodes on the env's own scenario sampler (1: no anchor path)."""
+        return self.stages[self.stage][2]
 
     @property
     def final(self) -> bool:
@@ -92,12 +133,16 @@ class CurriculumSchedule:
         """Plain-data state, for run folders and resumes."""
         return {
             "stage": self.stage,
+            "stages": [list(stage) for stage in self.stages],
             "outcomes": list(self._outcomes),
             "episodes": self.episodes,
             "advanced_at_episode": list(self.advanced_at_episode),
         }
 
     def load_state(self, state: dict[str, Any]) -> None:
+        saved = state.get("stages")  # absent in states written before stages were recorded
+        if saved is not None and [tuple(float(x) for x in s) for s in saved] != list(self.stages):
+            raise ValueError(f"curriculum state: saved for stages {saved!r}, not this schedule's {self.stages!r}")
         stage = state.get("stage")
         if isinstance(stage, bool) or not isinstance(stage, int) or not 0 <= stage < len(self.stages):
             raise ValueError(f"curriculum state: stage must be an int in [0, {len(self.stages) - 1}], got {stage!r}")
@@ -109,19 +154,43 @@ class CurriculumSchedule:
 
 
 class ToleranceCurriculum(gym.Wrapper):
-    """Sets the env's capture test from a shared :class:`CurriculumSchedule` at every reset."""
+    """Sets the env's capture test (and, with 3-entry stages, its path) from a shared :class:`CurriculumSchedule`.
 
-    def __init__(self, env: gym.Env, schedule: CurriculumSchedule | None = None) -> None:
+    ``anchor_scenario``: the scenario dict of the episodes not on the env's own sampler (stages whose
+    third entry is below 1); a ``reset(options={"scenario": ...})`` of the caller's always wins.
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        schedule: CurriculumSchedule | None = None,
+        anchor_scenario: dict[str, Any] | None = None,
+    ) -> None:
         super().__init__(env)
         if not hasattr(env.unwrapped, "set_capture_test"):
             raise TypeError("ToleranceCurriculum needs a SpaceCapture env (one with set_capture_test)")
+        if anchor_scenario is not None and not isinstance(anchor_scenario, dict):
+            raise TypeError(f"ToleranceCurriculum.anchor_scenario must be a scenario dict, got {anchor_scenario!r}")
         self.schedule = schedule if schedule is not None else CurriculumSchedule()
+        self.anchor_scenario = PAPER_SCENARIO if anchor_scenario is None else anchor_scenario
         self._episode_stage = self.schedule.stage
+        self._anchor_episode = False
+        self._path_rng: np.random.Generator | None = None
 
-    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         self._episode_stage = self.schedule.stage
         self.env.unwrapped.set_capture_test(*self.schedule.test)
-        obs, info = self.env.reset(**kwargs)
+        if seed is not None or self._path_rng is None:
+            # Its own stream, keyed apart from the env's (which reset(seed) seeds with the bare seed).
+            entropy = None if seed is None else [int(seed), ANCHOR_STREAM]
+            self._path_rng = np.random.default_rng(np.random.SeedSequence(entropy))
+        share = self.schedule.sampled_share
+        # One draw per episode whatever the share, so a stage change does not shift later episodes' draws.
+        draw = float(self._path_rng.random())
+        self._anchor_episode = draw >= share and not (options and "scenario" in options)
+        if self._anchor_episode:
+            options = {**(options or {}), "scenario": self.anchor_scenario}
+        obs, info = self.env.reset(seed=seed, options=options)
         return obs, self._annotate(info)
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -134,6 +203,7 @@ class ToleranceCurriculum(gym.Wrapper):
     def _annotate(self, info: dict[str, Any]) -> dict[str, Any]:
         tol, speed = self.env.unwrapped.capture_test
         info["curriculum_stage"] = self._episode_stage
+        info["curriculum_anchor_path"] = self._anchor_episode
         info["capture_tolerance_m"] = tol
         info["capture_speed_max_m_s"] = speed
         return info

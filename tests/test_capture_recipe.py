@@ -96,3 +96,22 @@ def test_a_seed_reproduces_its_run(tmp_path) -> None:
             weights.append(archive.read("policy.pth"))
     assert logs[0] == logs[1]
     assert weights[0] == weights[1]
+
+
+def test_path_curriculum_run_keeps_its_stages_on_resume(tmp_path, capsys) -> None:
+    from spacecapture_env.curriculum import PATH_STAGES
+
+    run_dir = tmp_path / "run"
+    args = ["recipe", "--env", "SpaceCapture-Random-Learn-v1", "--seed", "2", "--timesteps", str(ONE_UPDATE),
+            "--select-every", str(ONE_UPDATE), "--select-episodes", "1", "--run-dir", str(run_dir)]  # fmt: skip
+    assert cli_main([*args, "--path-curriculum"]) == 0
+    saved = json.loads((run_dir / "state.json").read_text())["curriculum"]["stages"]
+    assert [tuple(stage) for stage in saved] == list(PATH_STAGES)
+    # Resumed without the flag: the run's own curriculum, not the default one.
+    assert cli_main([*args, "--timesteps", str(2 * ONE_UPDATE), "--resume"]) == 0
+    assert json.loads((run_dir / "state.json").read_text())["curriculum"]["stages"] == saved
+    for bad in (["--env", ENV_ID], ["--residual-on", "cpc"]):  # Paper has no other paths; a residual has no curriculum
+        with pytest.raises(SystemExit) as exc:
+            cli_main([*args, "--run-dir", str(tmp_path / "other"), "--path-curriculum", *bad])
+        assert exc.value.code == 2
+        assert "--path-curriculum" in capsys.readouterr().err

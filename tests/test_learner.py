@@ -9,11 +9,13 @@ import pytest
 import spacecapture_env
 from agents.time_limit import episode_steps
 from baselines import make_policy
-from spacecapture_env.curriculum import CurriculumSchedule, ToleranceCurriculum
+from spacecapture_env.curriculum import PATH_STAGES, CurriculumSchedule, ToleranceCurriculum
 from spacecapture_env.estimation import ESTIMATE_NAMES, TargetEstimator, estimate_features
+from spacecapture_env.scenario import PAPER_SCENARIO
 from spacecapture_env.sensors import OBSERVATION_SIZE
 
 PAPER_LEARN = "SpaceCapture-Paper-Learn-v1"
+RANDOM_LEARN = "SpaceCapture-Random-Learn-v1"
 ZERO_NOISE = {"angle_deg": 0.0, "rate_deg_s": 0.0, "camera_m": 0.0}
 TRAINING_SIDE_SEED = 123  # not an evaluation seed (those are ≥ 1 000 000)
 
@@ -130,11 +132,44 @@ def test_loose_stage_captures_what_the_strict_test_does_not():
     assert loose["t"] < strict["t"] and loose["capture_error"] <= 0.10
 
 
+def test_path_stages_mix_the_anchor_path_with_the_envs_own():
+    """Share 0: the anchor (paper) path every episode; share 1: the env's sampler; between: a seeded draw."""
+    schedule = CurriculumSchedule(PATH_STAGES)
+    env = ToleranceCurriculum(gym.make(RANDOM_LEARN), schedule)
+    anchor_start = PAPER_SCENARIO["target"]["start"]
+
+    def episode_paths(n: int, seed: int) -> list[tuple[bool, tuple[float, ...]]]:
+        paths = []
+        for k in range(n):
+            _, info = env.reset(seed=seed if k == 0 else None)
+            start = tuple(env.unwrapped.scenario.target.position.tolist())
+            assert info["curriculum_anchor_path"] == (start == tuple(anchor_start))
+            assert env.unwrapped.capture_test == schedule.test
+            paths.append((info["curriculum_anchor_path"], start))
+        return paths
+
+    assert all(anchor for anchor, _ in episode_paths(4, TRAINING_SIDE_SEED))  # stage 0: share 0
+    schedule.stage = 2  # share 0.5
+    mixed = episode_paths(20, TRAINING_SIDE_SEED)
+    assert 0 < sum(anchor for anchor, _ in mixed) < 20
+    assert episode_paths(20, TRAINING_SIDE_SEED) == mixed  # seeded: the same episodes again
+    schedule.stage = 3  # share 1: the env's own paths only, as evaluated
+    assert not any(anchor for anchor, _ in episode_paths(4, TRAINING_SIDE_SEED))
+    schedule.stage = 0  # a caller's scenario wins over the anchor
+    env.reset(seed=1, options={"scenario": {**PAPER_SCENARIO, "base_attitude_deg": 30.0}})
+    assert env.unwrapped.scenario.base_attitude == pytest.approx(np.radians(30.0))
+    restored = CurriculumSchedule()  # a state saved for other stages is refused, not silently misread
+    with pytest.raises(ValueError, match="stages"):
+        restored.load_state(schedule.state())
+
+
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
         ({"stages": []}, "stages"),
         ({"stages": [(0.0, 0.1)]}, "stages[0][0]"),
+        ({"stages": [(0.1, 0.1, 1.5)]}, "stages[0][2]"),
+        ({"stages": [(0.1, 0.1, 0.5, 1.0)]}, "stages[0]"),
         ({"window": 0}, "window"),
         ({"threshold": 1.5}, "threshold"),
     ],
