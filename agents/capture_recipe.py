@@ -83,6 +83,8 @@ PPO_KWARGS: dict[str, Any] = {
 NET_ARCH = [256, 256]
 LSTM_HIDDEN = 256  # ppo_lstm: one LSTM layer of this width for the actor and one for the critic, then NET_ARCH[1:]
 RECIPE_ALGOS = ("ppo", "ppo_lstm")  # names of agents.algorithms.ALGORITHMS
+DEFAULT_OBS_MODE = spacecapture_env.LEARNER_KWARGS["obs_mode"]  # the learner ids' own
+RECIPE_OBS_MODES = ("estimate", "estimate_body")  # flat observations of the expert's filter estimate
 LOG_STD_INIT = -1.0  # σ ≈ 0.37 of the rate range
 N_ENVS = 8
 CLIP_OBS = 10.0
@@ -92,9 +94,9 @@ TRAIN_SEED_STRIDE = 1_000  # vec env seeds: seed × stride + env index, far belo
 SELECTION_CSV_FIELDS = ("timesteps", "strict_successes", "episodes", "mean_closest_m", "stage", "wall_s", "best")
 
 
-def learner_env(env_id: str, residual: dict[str, Any] | None) -> gym.Env:
-    """The env the agent acts in: the learner's id, as a correction on the expert when ``residual`` is given."""
-    env = gym.make(env_id)
+def learner_env(env_id: str, residual: dict[str, Any] | None, obs_mode: str = DEFAULT_OBS_MODE) -> gym.Env:
+    """The env the agent acts in: the learner's id in ``obs_mode``, a correction on the expert with ``residual``."""
+    env = gym.make(env_id) if obs_mode == DEFAULT_OBS_MODE else gym.make(env_id, obs_mode=obs_mode)
     return (
         env
         if residual is None
@@ -103,7 +105,12 @@ def learner_env(env_id: str, residual: dict[str, Any] | None) -> gym.Env:
 
 
 def training_envs(
-    env_id: str, seed: int, n_envs: int, schedule: CurriculumSchedule, residual: dict[str, Any] | None = None
+    env_id: str,
+    seed: int,
+    n_envs: int,
+    schedule: CurriculumSchedule,
+    residual: dict[str, Any] | None = None,
+    obs_mode: str = DEFAULT_OBS_MODE,
 ) -> Any:
     """DummyVecEnv of learner envs under VecNormalize (observations and rewards).
 
@@ -117,7 +124,7 @@ def training_envs(
 
     def make(i: int) -> Any:
         def thunk() -> gym.Env:
-            env = learner_env(env_id, residual)
+            env = learner_env(env_id, residual, obs_mode)
             if residual is None:
                 env = ToleranceCurriculum(env, schedule)
             return Monitor(env, info_keywords=("is_success",))
@@ -130,10 +137,15 @@ def training_envs(
 
 
 def strict_selection(
-    model: Any, vecnorm: Any, env_id: str, seeds: list[int], residual: dict[str, Any] | None = None
+    model: Any,
+    vecnorm: Any,
+    env_id: str,
+    seeds: list[int],
+    residual: dict[str, Any] | None = None,
+    obs_mode: str = DEFAULT_OBS_MODE,
 ) -> tuple[int, float]:
     """(strict captures, mean closest approach in m) of the deterministic policy on ``seeds``."""
-    env = learner_env(env_id, residual)  # no curriculum: the benchmark's test
+    env = learner_env(env_id, residual, obs_mode)  # no curriculum: the benchmark's test
     mean, var = vecnorm.obs_rms.mean.copy(), vecnorm.obs_rms.var.copy()
     scale = 1.0 / np.sqrt(var + vecnorm.epsilon)
     successes, closest = 0, []
@@ -190,7 +202,7 @@ def _selection_callback(run: dict[str, Any]) -> Any:
 
 def _select(run: dict[str, Any], model: Any, timesteps: int) -> None:
     seeds = [run["selection_seed0"] + k for k in range(run["select_episodes"])]
-    wins, closest = strict_selection(model, run["vecnorm"], run["env_id"], seeds, run["residual"])
+    wins, closest = strict_selection(model, run["vecnorm"], run["env_id"], seeds, run["residual"], run["obs_mode"])
     key = (wins, -closest)
     is_best = run["best_key"] is None or tuple(key) >= tuple(run["best_key"])
     sidecar = {**run["sidecar"], "timesteps": timesteps}
@@ -237,6 +249,9 @@ def add_recipe_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--select-every", type=int, default=25_000)
     parser.add_argument("--select-episodes", type=int, default=5)
     parser.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    parser.add_argument("--obs-mode", default=DEFAULT_OBS_MODE, choices=RECIPE_OBS_MODES,
+                        help="the learner's observation (evaluate with --env-kwargs '{\"obs_mode\": ...}' "
+                             "for estimate_body: the same information in the base's axes)")  # fmt: skip
     parser.add_argument("--path-curriculum", action="store_true",
                         help="from scratch: the paper's path first, the env's own paths mixed in as the learner "
                              "succeeds (spacecapture_env.curriculum.PATH_STAGES)")  # fmt: skip
@@ -313,7 +328,10 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
         saved = json.loads(state_path.read_text(encoding="utf-8"))["curriculum"].get("stages")
         stages = DEFAULT_STAGES if saved is None else [tuple(stage) for stage in saved]
     schedule = CurriculumSchedule(stages)
-    vecnorm = training_envs(args.env, args.seed, N_ENVS, schedule, residual)
+    obs_mode = args.obs_mode
+    if args.resume:  # and its own observation (sidecars before 2026-12-16 hold none: the learner ids' default)
+        obs_mode = json.loads((run_dir / "latest.json").read_text(encoding="utf-8")).get("obs_mode", DEFAULT_OBS_MODE)
+    vecnorm = training_envs(args.env, args.seed, N_ENVS, schedule, residual, obs_mode)
     run: dict[str, Any] = {
         "dir": run_dir,
         "env_id": args.env,
@@ -328,7 +346,9 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
         "wall_before": 0.0,
         "last_selected": None,
         "residual": residual,
-        "sidecar": {"algo": algo, "frame_stack": 1, "env_id": args.env, "vecnormalize": True, "seed": args.seed,
+        "obs_mode": obs_mode,
+        "sidecar": {"algo": algo, "frame_stack": 1, "env_id": args.env, "obs_mode": obs_mode, "vecnormalize": True,
+                    "seed": args.seed,
                     **({"residual": residual} if residual else {}),
                     "recipe": "agents.capture_recipe", "command": command},
     }  # fmt: skip

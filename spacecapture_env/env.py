@@ -192,7 +192,10 @@ class SpaceCaptureEnv(gym.Env):
     expert's Kalman-filter estimate of the target relative to the measured end
     effector — position m, velocity m/s, log10 speed σ, distance m — and the
     elapsed-time fraction; computed from the same noisy observations, no
-    privileged state), or ``"goal"`` (``Dict`` with ``observation``,
+    privileged state), ``"estimate_body"`` (``Box(21,)``: the same seen from
+    the base — no attitude entries, vectors in the base's axes, plus the
+    target's position and velocity — so a scene turned about the CoM looks
+    the same), or ``"goal"`` (``Dict`` with ``observation``,
     ``achieved_goal`` = measured EE position and velocity, ``desired_goal`` =
     filtered target position and velocity; reward and ``compute_reward`` are 0
     where the estimated gap meets the capture test, else −1, for HER).
@@ -214,7 +217,8 @@ class SpaceCaptureEnv(gym.Env):
       ≈ 1–4e-6 N·m·s of angular momentum each); parameter combinations the
       solver cannot integrate refused; ``info["relative_speed"]`` a float from
       reset (v0: ``None`` at reset); the learner's ``obs_mode``,
-      ``capture_check`` and ``-Learn-v1`` ids (new).
+      ``capture_check`` and ``-Learn-v1`` ids (new).  Later additions that
+      leave every id's defaults as they were: ``obs_mode="estimate_body"``.
     * v0: initial release.
     """
 

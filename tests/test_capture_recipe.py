@@ -98,18 +98,30 @@ def test_a_seed_reproduces_its_run(tmp_path) -> None:
     assert weights[0] == weights[1]
 
 
-def test_path_curriculum_run_keeps_its_stages_on_resume(tmp_path, capsys) -> None:
+def test_path_curriculum_and_body_observation_are_kept_on_resume(tmp_path, capsys) -> None:
+    import gymnasium as gym
+
+    from agents.sb3_loading import load_sb3_policy
     from spacecapture_env.curriculum import PATH_STAGES
 
     run_dir = tmp_path / "run"
-    args = ["recipe", "--env", "SpaceCapture-Random-Learn-v1", "--seed", "2", "--timesteps", str(ONE_UPDATE),
+    random_learn = "SpaceCapture-Random-Learn-v1"
+    args = ["recipe", "--env", random_learn, "--seed", "2", "--timesteps", str(ONE_UPDATE),
             "--select-every", str(ONE_UPDATE), "--select-episodes", "1", "--run-dir", str(run_dir)]  # fmt: skip
-    assert cli_main([*args, "--path-curriculum"]) == 0
+    assert cli_main([*args, "--path-curriculum", "--obs-mode", "estimate_body"]) == 0
     saved = json.loads((run_dir / "state.json").read_text())["curriculum"]["stages"]
     assert [tuple(stage) for stage in saved] == list(PATH_STAGES)
-    # Resumed without the flag: the run's own curriculum, not the default one.
+    # Resumed without the flags: the run's own curriculum and observation, not the defaults.
     assert cli_main([*args, "--timesteps", str(2 * ONE_UPDATE), "--resume"]) == 0
     assert json.loads((run_dir / "state.json").read_text())["curriculum"]["stages"] == saved
+    assert json.loads((run_dir / "latest.json").read_text())["obs_mode"] == "estimate_body"
+    env = gym.make(random_learn, obs_mode="estimate_body")
+    policy = load_sb3_policy(run_dir / "best.zip", env)  # the evaluator's loader, on the env it was trained in
+    obs, _ = env.reset(seed=7)
+    action, _ = policy.predict(obs, state=None, episode_start=np.ones(1, dtype=bool), deterministic=True)
+    assert env.action_space.contains(np.asarray(action, dtype=np.float32).reshape(3))
+    with pytest.raises(ValueError):  # the 19-entry estimate is not what it reads
+        load_sb3_policy(run_dir / "best.zip", gym.make(random_learn))
     for bad in (["--env", ENV_ID], ["--residual-on", "cpc"]):  # Paper has no other paths; a residual has no curriculum
         with pytest.raises(SystemExit) as exc:
             cli_main([*args, "--run-dir", str(tmp_path / "other"), "--path-curriculum", *bad])

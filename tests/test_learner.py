@@ -90,6 +90,45 @@ def test_estimate_matches_the_truth_without_noise():
     assert obs[OBSERVATION_SIZE + 5] == pytest.approx(float(np.hypot(*truth)), abs=1e-4)
 
 
+def _rotated(scenario: dict, degrees: float) -> dict:
+    """The scenario turned about the system CoM: base attitude, target start and velocity."""
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    target = scenario["target"]
+    turn = [[c, -s], [s, c]]
+    return {
+        **scenario,
+        "base_attitude_deg": scenario["base_attitude_deg"] + degrees,
+        "target": {**target, "start": (turn @ np.array(target["start"])).tolist(),
+                   "velocity": (turn @ np.array(target["velocity"])).tolist()},
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("degrees", [73.0, -160.0])
+def test_estimate_body_observation_is_the_same_for_a_rotated_scene(degrees):
+    """The free-floating robot is symmetric under a rotation about its CoM: estimate_body sees none of it.
+
+    Same seed (the same noise draws), same actions, the scene turned: the observations agree to float32
+    rounding of metre-scale values (≈ 5e-7 m; 1e-5 allowed), while the inertial ``estimate`` mode's differ.
+    """
+    actions = np.random.default_rng(0).uniform(-1, 1, (60, 3))
+    runs = {}
+    for mode in ("estimate_body", "estimate"):
+        for turn in (0.0, degrees):
+            env = gym.make(PAPER_LEARN, obs_mode=mode)
+            obs, _ = env.reset(seed=TRAINING_SIDE_SEED, options={"scenario": _rotated(PAPER_SCENARIO, turn)})
+            seen = [obs]
+            for action in actions:
+                obs, *_ = env.step(action)
+                seen.append(obs)
+            runs[mode, turn] = np.array(seen)
+    from spacecapture_env.observation import BODY_NAMES
+
+    assert runs["estimate_body", 0.0].shape == (61, len(BODY_NAMES))
+    assert env.observation_space.shape == (19,)
+    np.testing.assert_allclose(runs["estimate_body", degrees], runs["estimate_body", 0.0], rtol=0, atol=1e-5)
+    assert np.abs(runs["estimate", degrees] - runs["estimate", 0.0]).max() > 0.1
+
+
 def test_goal_observation_and_compute_reward():
     from stable_baselines3.common.env_checker import check_env
 

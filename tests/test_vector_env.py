@@ -101,7 +101,9 @@ def test_arcs_with_random_accelerations_and_lines_side_by_side():
     assert_same_run(native, sync, actions, seed=4)
 
 
-@pytest.mark.parametrize("kwargs", [{"obs_mode": "goal"}, {"reward_mode": "sparse", "control_mode": "rate"}])
+@pytest.mark.parametrize(
+    "kwargs", [{"obs_mode": "goal"}, {"obs_mode": "estimate_body"}, {"reward_mode": "sparse", "control_mode": "rate"}]
+)
 def test_other_modes_match(kwargs):
     """The goal-conditioned Dict observation and HER reward; sparse reward with rate commands."""
     native, sync = make_pair("SpaceCapture-v1", 2, time_limit_s=2.0, **kwargs)
