@@ -96,7 +96,7 @@ SELECTION_CSV_FIELDS = ("timesteps", "strict_successes", "episodes", "mean_close
 
 def learner_env(env_id: str, residual: dict[str, Any] | None, obs_mode: str = DEFAULT_OBS_MODE) -> gym.Env:
     """The env the agent acts in: the learner's id in ``obs_mode``, a correction on the expert with ``residual``."""
-    env = gym.make(env_id) if obs_mode == DEFAULT_OBS_MODE else gym.make(env_id, obs_mode=obs_mode)
+    env = gym.make(env_id, obs_mode=obs_mode)
     return (
         env
         if residual is None
@@ -316,21 +316,21 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
     if not args.resume and state_path.is_file():
         parser.error(f"{str(run_dir)!r} holds a run already; pass --resume to continue it")
     run_dir.mkdir(parents=True, exist_ok=True)
-    algo = args.algo
-    if args.resume:  # a resumed run keeps its own algorithm
+    algo, obs_mode = args.algo, args.obs_mode
+    stages = PATH_STAGES if args.path_curriculum else DEFAULT_STAGES
+    state: dict[str, Any] = {}
+    if args.resume:  # a resumed run keeps its own algorithm, observation and curriculum
         latest = run_dir / "latest.json"
-        algo = json.loads(latest.read_text(encoding="utf-8")).get("algo", "ppo") if latest.is_file() else algo
+        if latest.is_file():  # keys absent from older sidecars and states: what the recipe had then
+            sidecar = json.loads(latest.read_text(encoding="utf-8"))
+            algo, obs_mode = sidecar.get("algo", "ppo"), sidecar.get("obs_mode", DEFAULT_OBS_MODE)
         if algo not in RECIPE_ALGOS:
             parser.error(f"--resume: {str(run_dir)!r} holds a {algo!r} run; the recipe trains {list(RECIPE_ALGOS)}")
-    model_class = algorithm_class(algo)
-    stages = PATH_STAGES if args.path_curriculum else DEFAULT_STAGES
-    if args.resume:  # a resumed run keeps its own curriculum (states before 2026-12-16 hold no stages: the default)
-        saved = json.loads(state_path.read_text(encoding="utf-8"))["curriculum"].get("stages")
+        state = json.loads(state_path.read_text(encoding="utf-8"))
+        saved = state["curriculum"].get("stages")
         stages = DEFAULT_STAGES if saved is None else [tuple(stage) for stage in saved]
+    model_class = algorithm_class(algo)
     schedule = CurriculumSchedule(stages)
-    obs_mode = args.obs_mode
-    if args.resume:  # and its own observation (sidecars before 2026-12-16 hold none: the learner ids' default)
-        obs_mode = json.loads((run_dir / "latest.json").read_text(encoding="utf-8")).get("obs_mode", DEFAULT_OBS_MODE)
     vecnorm = training_envs(args.env, args.seed, N_ENVS, schedule, residual, obs_mode)
     run: dict[str, Any] = {
         "dir": run_dir,
@@ -360,7 +360,6 @@ def run_recipe(args: argparse.Namespace, parser: argparse.ArgumentParser, comman
         policy_kwargs.update(net_arch={"pi": NET_ARCH[1:], "vf": NET_ARCH[1:]}, lstm_hidden_size=LSTM_HIDDEN,
                              n_lstm_layers=1, enable_critic_lstm=True)  # fmt: skip
     if args.resume:
-        state = json.loads(state_path.read_text(encoding="utf-8"))
         schedule.load_state(state["curriculum"])
         apply_normalization(vecnorm, read_normalization(run_dir / "latest_vecnormalize.json"))
         model = load_sb3_model(

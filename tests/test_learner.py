@@ -11,6 +11,7 @@ from agents.time_limit import episode_steps
 from baselines import make_policy
 from spacecapture_env.curriculum import PATH_STAGES, CurriculumSchedule, ToleranceCurriculum
 from spacecapture_env.estimation import ESTIMATE_NAMES, TargetEstimator, estimate_features
+from spacecapture_env.observation import BODY_NAMES
 from spacecapture_env.scenario import PAPER_SCENARIO
 from spacecapture_env.sensors import OBSERVATION_SIZE
 
@@ -121,10 +122,8 @@ def test_estimate_body_observation_is_the_same_for_a_rotated_scene(degrees):
                 obs, *_ = env.step(action)
                 seen.append(obs)
             runs[mode, turn] = np.array(seen)
-    from spacecapture_env.observation import BODY_NAMES
-
     assert runs["estimate_body", 0.0].shape == (61, len(BODY_NAMES))
-    assert env.observation_space.shape == (19,)
+    assert runs["estimate", 0.0].shape == (61, OBSERVATION_SIZE + len(ESTIMATE_NAMES))
     np.testing.assert_allclose(runs["estimate_body", degrees], runs["estimate_body", 0.0], rtol=0, atol=1e-5)
     assert np.abs(runs["estimate", degrees] - runs["estimate", 0.0]).max() > 0.1
 
