@@ -4,7 +4,9 @@ The references were recorded with the expert as it was before its planner was ma
 ``best_capture_configuration`` calls per decision, every path sample measured): outcomes,
 termination reasons, capture times, the last plan, and the actions (sums over the episode and a
 dozen sampled steps).  The faster planner gives the same actions bit for bit on the recording
-machine; the tolerances here only leave room for another platform's last-bit rounding.
+machine; the tolerances here only leave room for another platform's last-bit rounding.  The
+paper's own variant (cpc-paper) has its actions unpinned: its plain argmax lets that rounding pick
+the chord point (see its entry).
 
 The faster pieces are also checked against the plain computations they replace, on random inputs.
 """
@@ -43,6 +45,9 @@ class Pinned(NamedTuple):
     action_abs_sum: tuple[float, float, float]
     sampled_steps: tuple[int, ...]
     sampled_actions: tuple[tuple[float, float, float], ...]
+    # The actions' tolerance per sampled step, and times the steps on the sums (None: the actions are not
+    # pinned, only the outcome, the time, the case and the last plan).
+    action_atol: float | None = ACTION_ATOL
 
 
 PINNED = (
@@ -135,6 +140,13 @@ PINNED = (
         1,
         "cpc-paper",
         {},
+        # The paper's plain argmax of D (no tie band) chooses between chord points whose D agree to the last
+        # bits, so the machine's rounding of sin/cos/arccos (numpy's SIMD functions with AVX-512, libm's
+        # without) picks the point on some steps, and the arm's path with it.  Recorded on an AVX-512 machine;
+        # an AVX2 machine (numpy 2.4.6, the code as recorded) gave the same steps, outcome and case, with the
+        # sums of |action| up to 2.7 (of 155) off and sampled actions up to 0.030 off.  The actions are
+        # pinned on the cpc entries, whose tie band absorbs such rounding.
+        action_atol=None,
         steps=750,
         reason=None,
         t=150.0,
@@ -221,9 +233,12 @@ def test_cpc_outcome_and_actions_are_pinned(pinned, play_episode):
     else:
         np.testing.assert_allclose(plan.capture_configuration, pinned.config, atol=1e-9)
     wide = actions.astype(np.float64)
-    np.testing.assert_allclose(wide.sum(axis=0), pinned.action_sum, atol=ACTION_ATOL * pinned.steps)
-    np.testing.assert_allclose(np.abs(wide).sum(axis=0), pinned.action_abs_sum, atol=ACTION_ATOL * pinned.steps)
-    np.testing.assert_allclose(wide[list(pinned.sampled_steps)], pinned.sampled_actions, atol=ACTION_ATOL)
+    if pinned.action_atol is None:
+        return
+    sum_atol = pinned.action_atol * pinned.steps
+    np.testing.assert_allclose(wide.sum(axis=0), pinned.action_sum, atol=sum_atol)
+    np.testing.assert_allclose(np.abs(wide).sum(axis=0), pinned.action_abs_sum, atol=sum_atol)
+    np.testing.assert_allclose(wide[list(pinned.sampled_steps)], pinned.sampled_actions, atol=pinned.action_atol)
 
 
 # --- the faster pieces against the computations they replace ------------------------------------------------
