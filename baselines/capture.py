@@ -16,12 +16,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from spacecapture_env.dynamics import REL_TO_ABS
 from spacecapture_env.estimation import TargetKalmanFilter
 from spacecapture_env.kinematics import wrap_angle
 from spacecapture_env.robot import BASE_RATE_TIME_CONSTANT_S
 
-from . import clearance, planning
+from . import clearance, kernels, planning
 from .planning import Plan
 from .policy_base import Policy
 from .robot_model import Reading, RobotKnowledge, decode
@@ -48,15 +47,6 @@ _CLASSIFY_SAMPLES = len(_CLASSIFY_TIMES)
 # Rate mode: the planned base acceleration fed forward is ω0d's step-to-step change low-passed over this
 # time (the env's own base-loop time constant): raw, it carries the attitude readings' noise times 1/dt.
 BASE_ACCEL_FILTER_S = BASE_RATE_TIME_CONSTANT_S
-
-try:  # np.linalg.inv's own kernel, without its argument checks (M(φ) is a 3×3 float64 positive definite matrix)
-    from numpy.linalg import _umath_linalg
-
-    def _inverse(matrix: np.ndarray) -> np.ndarray:
-        return _umath_linalg.inv(matrix, signature="d->d")
-
-except ImportError:  # pragma: no cover - another numpy layout
-    _inverse = np.linalg.inv
 
 CaptureChoice = tuple[np.ndarray, np.ndarray, float, float, int]  # (Θ_bst, p_bst, D, time to p_bst (s), N')
 
@@ -395,19 +385,16 @@ class CapturePolicy(Policy):
 
     # --- the model's dynamics, once per decision ---------------------------------------------
     def relative_mass_matrix(self, q: tuple[float, float, float]) -> np.ndarray:
-        """The model's ``relative_mass_matrix(q)``, keeping φ, φ_k − φ_l and M(φ) for this decision's feed-forward.
+        """The model's ``relative_mass_matrix(q)``, keeping φ_k − φ_l and M(φ) for this decision's feed-forward.
 
-        M(φ) is the model's ``mass_matrix(φ)`` by the same operations (its angle differences are kept).
+        Compiled (:func:`baselines.kernels.mass_matrices`): the model's matrices to rounding.
         """
         model = self.model
-        phi = REL_TO_ABS @ np.asarray(q, dtype=float)
-        diff = phi[:, None] - phi[None, :]
-        mm = model.coupling * np.cos(diff)
-        mm.reshape(-1)[::4] += model.body_inertias  # its diagonal: mm is a new 3×3 array, reshape is a view
+        relative, mm, diff = kernels.mass_matrices(
+            model.coupling, model.body_inertias, model.rotor_inertia, float(q[0]), float(q[1]), float(q[2])
+        )
         self._dynamics = (tuple(q), diff, mm)
-        locked = mm.copy()
-        locked[0, 0] += self.model.rotor_inertia
-        return REL_TO_ABS.T @ locked @ REL_TO_ABS
+        return relative
 
     def wheel_torques_for_base_acceleration(
         self,
@@ -416,16 +403,11 @@ class CapturePolicy(Policy):
         joint_torques: tuple[tuple[float, float] | np.ndarray, ...],
         base_acceleration: float,
     ) -> list[float]:
-        """The model's ``wheel_torque_for_base_acceleration`` for each of ``joint_torques``: M(φ) inverted once."""
+        """The model's ``wheel_torque_for_base_acceleration`` for each of ``joint_torques`` (one compiled call)."""
         if self._dynamics is None or self._dynamics[0] != tuple(q):
             self.relative_mass_matrix(q)
         _, diff, mm = self._dynamics
-        rates = REL_TO_ABS @ np.asarray(qd, dtype=float)
-        centrifugal = (self.model.coupling * np.sin(diff)) @ (rates * rates)
-        inv = _inverse(mm)
-        out = []
-        for tau in joint_torques:
-            generalized = np.array([-tau[0], tau[0] - tau[1], tau[1]])
-            free_accel = float((inv @ (generalized - centrifugal))[0])
-            out.append((base_acceleration - free_accel) / float(inv[0, 0]))
-        return out
+        w0, w1, w2 = (float(w) for w in qd)
+        rates = np.array([w0, w0 + w1, w0 + w1 + w2])  # φ̇ = R q̇
+        torques = np.array([[float(t) for t in tau] for tau in joint_torques])
+        return kernels.wheel_torques(self.model.coupling, diff, mm, rates, torques, float(base_acceleration)).tolist()

@@ -20,6 +20,8 @@ import numpy as np
 
 from spacecapture_env.kinematics import VirtualManipulator, line_chord
 
+from . import kernels
+
 CHORD_POINTS = 100  # N of eq 29 (the paper's value)
 TIE_BAND = 0.001  # chord points within 0.1 % of the best dexterity count as tied
 ADMISSIBLE_BLOCK = 8  # chord points tested at a time against an admissibility check
@@ -277,28 +279,6 @@ class AdmissibleMemo:
         return [verdicts[i] for i in index]
 
 
-_GRID_STEPS: dict[int, np.ndarray] = {}  # 0, 1, …, n − 1 as floats: np.linspace's own grid
-
-
-def _linspace(start: float, stop: float, n: int) -> np.ndarray:
-    """``np.linspace(start, stop, n)`` for floats, the same values by the same operations (without its overhead)."""
-    if n < 2:
-        return np.linspace(start, stop, n)
-    steps = _GRID_STEPS.get(n)
-    if steps is None:
-        steps = _GRID_STEPS[n] = np.arange(0, n, dtype=float)
-    delta = stop - start
-    step = delta / (n - 1)
-    if step == 0.0:
-        y = steps / (n - 1)
-        y *= delta
-    else:
-        y = steps * step
-    y += start
-    y[-1] = stop
-    return y
-
-
 def chord_candidates(
     vm: VirtualManipulator,
     base_attitude: float,
@@ -312,7 +292,8 @@ def chord_candidates(
     """The chord grid of :func:`best_capture_configuration` (None: the line misses the CWS).
 
     The inverse kinematics and D are those of ``vm.inverse_kinematics_batch`` and ``vm.dexterity_batch``,
-    computed by the same operations in one pass (D reuses the inverse kinematics' sin θ2 and cos θ2).
+    computed by the same operations in one compiled pass (:func:`baselines.kernels.chord_grid`; D reuses
+    the inverse kinematics' sin θ2 and cos θ2).
     """
     speed = math.sqrt(float(velocity @ velocity))  # = np.linalg.norm (the same dot product)
     if speed < 1e-9:
@@ -330,50 +311,30 @@ def chord_candidates(
     # reaches before ``earliest_s`` are masked out rather than the grid re-spread over what is left,
     # which would slide every point forward each step.
     shrink = 1.0 - 1e-9  # keep the endpoints strictly inside the CWS (IK of a boundary point is singular)
-    mid = 0.5 * (s_lo + s_hi)
-    s_values = _linspace(mid - shrink * (mid - s_lo), mid + shrink * (s_hi - mid), n_points)
-    # points = point[None, :] + direction[None, :] * s_values[:, None], one coordinate at a time (fewer calls)
     (d_x, d_y), (p_x, p_y) = direction.tolist(), point.tolist()
-    x = s_values * d_x
-    x += p_x
-    y = s_values * d_y
-    y += p_y
-    points = np.empty((len(s_values), 2))
-    points[:, 0], points[:, 1] = x, y
-    # vm.inverse_kinematics_batch(points, base_attitude, elbow_sign), by the same operations:
-    rel_x = x - centre_x
-    rel_y = y - centre_y
-    r2 = rel_x * rel_x
-    r2 += rel_y * rel_y
-    c2 = r2 - l1 * l1
-    c2 -= l2 * l2
-    c2 /= 2.0 * l1 * l2
-    ok = np.abs(c2) <= 1.0
-    t2 = np.arccos(np.minimum(np.maximum(c2, -1.0), 1.0))
-    if elbow_sign < 0:
-        np.negative(t2, out=t2)
-    sin2, cos2 = np.sin(t2), np.cos(t2)
-    phi = np.arctan2(rel_y, rel_x)
-    phi -= np.arctan2(l2 * sin2, l1 + l2 * cos2)
-    phi -= base_attitude
-    phi += np.pi
-    t1 = phi % (2.0 * np.pi)
-    t1 -= np.pi
-    ok &= (t1 >= joint_min[0]) & (t1 <= joint_max[0])
     # θ2 = ±arccos(·) lies in [0, π] (elbow up) or [−π, 0]: a limit beyond that side cannot drop a point.
-    if elbow_sign < 0 or joint_min[1] > 0.0:
-        ok &= t2 >= joint_min[1]
-    if elbow_sign >= 0 or joint_max[1] < 0.0:
-        ok &= t2 <= joint_max[1]
-    # vm.dexterity_batch(t2), reusing sin θ2 and cos θ2:
-    frob = 2.0 * l1 * l2 * cos2
-    frob += l1 * l1 + 2.0 * l2 * l2
-    det = l1 * l2 * sin2
-    root = frob * frob
-    root -= 4.0 * det * det
-    np.sqrt(np.maximum(root, 0.0, out=root), out=root)
-    dexterity = np.maximum(frob - root, 0.0)
-    frob += root
-    dexterity /= frob
-    np.sqrt(dexterity, out=dexterity)
+    test_t2_min = elbow_sign < 0 or joint_min[1] > 0.0
+    test_t2_max = elbow_sign >= 0 or joint_max[1] < 0.0
+    s_values, points, t1, t2, ok, dexterity = kernels.chord_grid(
+        float(s_lo),
+        float(s_hi),
+        int(n_points),
+        shrink,
+        d_x,
+        d_y,
+        p_x,
+        p_y,
+        centre_x,
+        centre_y,
+        float(l1),
+        float(l2),
+        float(base_attitude),
+        bool(elbow_sign < 0),
+        float(joint_min[0]),
+        float(joint_max[0]),
+        float(joint_min[1]),
+        float(joint_max[1]),
+        test_t2_min,
+        test_t2_max,
+    )
     return ChordCandidates(speed, s_values, points, t1, t2, ok, dexterity)

@@ -17,6 +17,8 @@ import numpy as np
 
 from spacecapture_env.dynamics import FreeFloatingModel
 
+from . import kernels
+
 EDGE_MARGIN_M = 1e-9  # a sampled distance this near a threshold is measured the long way (exactly as before)
 
 
@@ -71,79 +73,31 @@ def arm_clears_path(
     one of those around the least distance's s (the link's crossing of the path, or its end nearest the
     path): only a few samples per link are measured, not the whole path.
     """
-    (w00, w01, w02), (w10, w11, w12), (w20, w21, w22) = _arm_point_weights(model, gripper_length)
+    weights = np.array(_arm_point_weights(model, gripper_length))
     dx, dy = float(path_direction[0]), float(path_direction[1])
     sx, sy = float(path_start[0]), float(path_start[1])
     # In the path's frame (along it from its start, across it) a point Σ_k W[j, k]·u(φ_k) is
     # Σ_k W[j, k]·(cos, sin)(φ_k − heading) less the start's own coordinates.
     heading = math.atan2(dy, dx)
-    a0 = base_attitude - heading
-    c0, s0 = math.cos(a0), math.sin(a0)
-    start_s, start_h = sx * dx + sy * dy, sy * dx - sx * dy
-    j1s0, j1h0 = w00 * c0 - start_s, w00 * s0 - start_h
-    j2s0, j2h0 = w10 * c0 - start_s, w10 * s0 - start_h
-    ws0, wh0 = w20 * c0 - start_s, w20 * s0 - start_h
-    far = clearance + EDGE_MARGIN_M
-    clear: list[bool | None] = []
-    unsure = []
-    for row, (th1, th2, s_capture) in enumerate(zip(t1.tolist(), t2.tolist(), capture_s.tolist(), strict=True)):
-        # The last tested sample: the largest k with k·sample_m < limit (none when limit ≤ 0).
-        limit = s_capture - clearance - gripper_length
-        if not limit > 0.0:
-            clear.append(True)
-            continue
-        last = math.ceil(limit / sample_m) - 1
-        if last * sample_m >= limit:
-            last -= 1
-        if (last + 1) * sample_m < limit:
-            last += 1
-        a1 = a0 + th1
-        a2 = a1 + th2
-        c1, s1, c2, s2 = math.cos(a1), math.sin(a1), math.cos(a2), math.sin(a2)
-        ends = (  # joint 1, joint 2, wrist: (along, across) each
-            j1s0 + w01 * c1 + w02 * c2,
-            j1h0 + w01 * s1 + w02 * s2,
-            j2s0 + w11 * c1 + w12 * c2,
-            j2h0 + w11 * s1 + w12 * s2,
-            ws0 + w21 * c1 + w22 * c2,
-            wh0 + w21 * s1 + w22 * s2,
-        )
-        verdict: bool | None = True
-        for k in (0, 2):  # link 1 (joint 1 – joint 2), link 2 (joint 2 – wrist)
-            a_s, a_h, b_s, b_h = ends[k], ends[k + 1], ends[k + 2], ends[k + 3]
-            # Where along the path the link comes nearest it: its crossing, else its end nearest the path.
-            dh = a_h - b_h
-            if a_h * b_h <= 0.0 and dh != 0.0:
-                s_near = a_s + (b_s - a_s) * (a_h / dh)
-            else:
-                abs_a = a_h if a_h >= 0.0 else -a_h
-                abs_b = b_h if b_h >= 0.0 else -b_h
-                if abs_a > far and abs_b > far:
-                    continue  # the whole link stays off the path's line
-                s_near = a_s if abs_a <= abs_b else b_s
-            j = s_near / sample_m
-            j = 0 if j <= 0.0 else (last if j >= last else math.floor(j))
-            ab_s, ab_h = b_s - a_s, b_h - a_h
-            denom = ab_s * ab_s + ab_h * ab_h
-            if denom < 1e-12:
-                denom = 1e-12
-            nearest = math.inf
-            for sample in (j, j + 1 if j < last else j):  # the samples around it
-                rel_s = sample * sample_m - a_s
-                u = (rel_s * ab_s - a_h * ab_h) / denom
-                u = 0.0 if u <= 0.0 else (1.0 if u >= 1.0 else u)
-                gap = math.hypot(rel_s - u * ab_s, -a_h - u * ab_h)
-                if gap < nearest:
-                    nearest = gap
-            if -EDGE_MARGIN_M <= nearest - clearance <= EDGE_MARGIN_M:
-                verdict = None  # too near the clearance to call here
-            elif nearest <= clearance:
-                verdict = False
-                break
-        if verdict is None:
-            unsure.append(row)
-        clear.append(verdict)
-    if unsure:  # a sample within EDGE_MARGIN_M of the clearance: every sample, measured as before
+    verdicts, unsure_count = kernels.arm_path_verdicts(
+        weights,
+        float(base_attitude) - heading,
+        sx * dx + sy * dy,
+        sy * dx - sx * dy,
+        np.asarray(t1, dtype=float),
+        np.asarray(t2, dtype=float),
+        np.asarray(capture_s, dtype=float),
+        float(clearance),
+        float(gripper_length),
+        float(sample_m),
+        EDGE_MARGIN_M,
+    )
+    if not unsure_count:
+        return verdicts == 1
+    # A sample within EDGE_MARGIN_M of the clearance: those candidates measured at every sample, as before.
+    clear = (verdicts == 1).tolist()
+    unsure = np.flatnonzero(verdicts == kernels.UNSURE).tolist()
+    if unsure:
         index = np.array(unsure)
         exact = _arm_clears_path_every_sample(
             model,

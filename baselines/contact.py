@@ -19,6 +19,7 @@ import numpy as np
 from spacecapture_env.dynamics import FreeFloatingModel
 from spacecapture_env.params import RobotParams
 
+from . import kernels
 from .clearance import EDGE_MARGIN_M, _arm_point_weights, _point_segment_distances
 
 CONTACT_SAMPLE_M = 0.05  # target travel between two contact tests (m)
@@ -64,24 +65,26 @@ def wrist_clears_path_end(
     :func:`_wrist_clears_path_end_by_outline` (the reference), so the verdicts are exactly its own.
     """
     w20, w21, w22 = _arm_point_weights(model, params.gripper_length)[2]
-    dx, dy = float(direction[0]), float(direction[1])
-    c0, s0 = math.cos(attitude), math.sin(attitude)
-    base_x, base_y = w20 * c0 - float(path_start[0]), w20 * s0 - float(path_start[1])
-    clear = []
-    for th1, th2, s in zip(t1.tolist(), t2.tolist(), capture_s.tolist(), strict=True):
-        a1 = attitude + th1
-        a2 = a1 + th2
-        x = base_x + w21 * math.cos(a1) + w22 * math.cos(a2)  # wrist less the path's start
-        y = base_y + w21 * math.sin(a1) + w22 * math.sin(a2)
-        along, across = x * dx + y * dy, y * dx - x * dy
-        start = s - stretch_m if s - stretch_m > 0.0 else 0.0
-        nearest = min(max(along, start), s)  # np.clip's order: an empty stretch gives s
-        gap = math.hypot(along - nearest, across)
-        if -EDGE_MARGIN_M <= gap - clearance <= EDGE_MARGIN_M:
-            args = (model, params, attitude, t1, t2, capture_s, path_start, direction, clearance, stretch_m)
-            return _wrist_clears_path_end_by_outline(*args)
-        clear.append(gap > clearance)
-    return np.array(clear, dtype=bool)
+    verdicts, decided = kernels.wrist_path_end_verdicts(
+        w20,
+        w21,
+        w22,
+        float(attitude),
+        float(path_start[0]),
+        float(path_start[1]),
+        float(direction[0]),
+        float(direction[1]),
+        np.asarray(t1, dtype=float),
+        np.asarray(t2, dtype=float),
+        np.asarray(capture_s, dtype=float),
+        float(clearance),
+        float(stretch_m),
+        EDGE_MARGIN_M,
+    )
+    if not decided:
+        args = (model, params, attitude, t1, t2, capture_s, path_start, direction, clearance, stretch_m)
+        return _wrist_clears_path_end_by_outline(*args)
+    return verdicts == 1
 
 
 def _wrist_clears_path_end_by_outline(
@@ -144,89 +147,27 @@ def contact_free_capture(
     n = len(t1)
     if speed <= 0.0 or n == 0:
         return np.zeros(n, bool)
-    plain = (model, params, attitude_now, attitude_goal, joints_now, t1, t2, capture_s, path_start, velocity)
-    plain += (arm_travel_s, clearance)
-    capture, travel = capture_s.tolist(), arm_travel_s.tolist()
-    (vx, vy), (px, py), (j0, j1) = velocity.tolist(), path_start.tolist(), joints_now.tolist()
-    first_joint, second_joint = t1.tolist(), t2.tolist()
-    scalars = (speed, vx, vy, px, py, attitude_now, attitude_goal, j0, j1)
-    if not all(map(math.isfinite, (*scalars, *capture, *travel, *first_joint, *second_joint))):
-        # A NaN or an infinity: the plain computation says what it makes of it.
-        return _contact_free_capture_every_sample(*plain)
-    # The plain computation's samples are times k·step_s, k < K; candidate i tests the first tested[i] of them
-    # (reach k·step_s·speed grows with k).  Both counts are found by the same floating-point operations.
-    step_s = CONTACT_SAMPLE_M / speed
-    horizon = max(max(capture) / speed, 0.0)
-    samples = min(math.ceil((horizon + step_s) / step_s), MAX_CONTACT_SAMPLES)  # len(np.arange(...))
-    tested = [_tested_samples(s - clearance - params.gripper_length, step_s, speed, samples) for s in capture]
-    # A sample farther from the CoM than any point of the robot reaches, plus the clearance, touches nothing:
-    # only the samples between the line's entry into and exit from that circle (one more each side) are measured.
     reach, weights, lengths = _outline_weights(model, params)
-    radius = reach + clearance + REACH_MARGIN_M
-    half_b, c = px * vx + py * vy, px * px + py * py - radius * radius
-    disc = half_b * half_b - speed * speed * c
-    if disc < 0.0:
-        return np.ones(n, bool)
-    root = math.sqrt(disc)
-    lo = max(math.floor((-half_b - root) / (speed * speed) / step_s) - 1, 0)
-    hi = min(math.ceil((-half_b + root) / (speed * speed) / step_s) + 2, max(tested))
-    if hi <= lo:
-        return np.ones(n, bool)
-    m = hi - lo
-    times = _SAMPLE_INDEX[lo:hi] * step_s
-    target = times * complex(vx, vy)
-    target += complex(px, py)
-    # Absolute angles φ0, φ1, φ2 (3×n×m) of the base turning and the joints moving straight in joint space;
-    # the fractions of the way (arm, then base) are min(t / duration, 1).
-    durations = [max(a, 1e-9) for a in travel] + [max(s / speed, 1e-9) for s in capture]
-    fraction = np.minimum(times / np.array(durations)[:, None], 1.0)
-    d1 = [a - j0 for a in first_joint]
-    d12 = [a + b - j1 for a, b in zip(d1, second_joint, strict=True)]
-    phi = fraction[:n] * np.array([[0.0] * n, d1, d12])[:, :, None]
-    phi += fraction[n:] * (attitude_goal - attitude_now)
-    phi += np.array([attitude_now, attitude_now + j0, attitude_now + j0 + j1])[:, None, None]
-    unit = np.empty((3, n, m), complex)  # u(φ) as complex numbers
-    np.cos(phi, out=unit.real)
-    np.sin(phi, out=unit.imag)
-    # From the base centre, joint 1 and joint 2 to the target, in the frames of the base, link 1 and link 2.
-    local = target - (weights @ unit.reshape(3, -1)).reshape(3, n, m)
-    local *= np.conj(unit)
-    # The base box: the distance of the part of (|x|, |y|) beyond its half size.
-    box = np.abs(local[0].view(np.float64))
-    box -= params.base_half_size
-    gap = np.abs(np.maximum(box, 0.0, out=box).view(complex))
-    # Links 1 and 2 (less the gripper): the distance to the nearest point of [0, length] along each.
-    along = local[1:].real
-    along -= np.minimum(np.maximum(along, 0.0), lengths)
-    links = np.abs(local[1:])
-    np.minimum(gap, links[0], out=gap)
-    np.minimum(gap, links[1], out=gap)
-    free, unsure = [], False
-    for row, k in zip(gap.tolist(), tested, strict=True):
-        nearest = min(row[: k - lo]) if k > lo else math.inf
-        free.append(nearest > clearance)
-        unsure = unsure or -EDGE_MARGIN_M <= nearest - clearance <= EDGE_MARGIN_M
-    if unsure:  # a distance too near the clearance to call: the plain computation decides them all
-        return _contact_free_capture_every_sample(*plain)
-    return np.array(free, dtype=bool)
+    (vx, vy), (px, py), (j0, j1) = velocity.tolist(), path_start.tolist(), joints_now.tolist()
+    verdicts, decided = kernels.contact_verdicts(
+        speed, vx, vy, px, py, float(attitude_now), float(attitude_goal), j0, j1,
+        np.asarray(t1, dtype=float), np.asarray(t2, dtype=float), np.asarray(capture_s, dtype=float),
+        np.asarray(arm_travel_s, dtype=float), float(clearance), params.gripper_length,
+        reach + clearance + REACH_MARGIN_M, weights, lengths, params.base_half_size, CONTACT_SAMPLE_M,
+        MAX_CONTACT_SAMPLES, EDGE_MARGIN_M,
+    )  # fmt: skip
+    if not decided:
+        # A NaN or an infinity, or a distance too near the clearance to call: the plain computation decides.
+        plain = (model, params, attitude_now, attitude_goal, joints_now, t1, t2, capture_s, path_start, velocity)
+        return _contact_free_capture_every_sample(*plain, arm_travel_s, clearance)
+    return verdicts == 1
 
 
-def _tested_samples(limit: float, step_s: float, speed: float, samples: int) -> int:
-    """How many of the samples k·step_s, k < ``samples``, have k·step_s·speed < ``limit`` (finite)."""
-    k = min(max(math.ceil(limit / (step_s * speed)), 0), samples)  # near the answer; then exactly
-    while k > 0 and (k - 1) * step_s * speed >= limit:
-        k -= 1
-    while k < samples and k * step_s * speed < limit:
-        k += 1
-    return k
-
-
-_SAMPLE_INDEX = np.arange(MAX_CONTACT_SAMPLES, dtype=float)
 _OUTLINE: dict[int, tuple[FreeFloatingModel, RobotParams, tuple[float, np.ndarray, np.ndarray]]] = {}
 
 
 def _outline_weights(model: FreeFloatingModel, params: RobotParams) -> tuple[float, np.ndarray, np.ndarray]:
-    """(reach (m), W (3×3, complex), link lengths (2×1×1, m)): base centre, joint 1, joint 2 are Σ_k W[j, k]·u(φ_k).
+    """(reach (m), W (3×3), link lengths (2, m)): base centre, joint 1, joint 2 are Σ_k W[j, k]·u(φ_k).
 
     ``reach`` bounds the distance from the CoM of every point of the base box and of links 1–2 (less the
     gripper) in any configuration; link 1 runs from joint 1 along u(φ1), link 2 from joint 2 along u(φ2).
@@ -246,7 +187,7 @@ def _outline_weights(model: FreeFloatingModel, params: RobotParams) -> tuple[flo
     lengths[1] -= params.gripper_length
     if len(_OUTLINE) > 64:
         _OUTLINE.clear()
-    _OUTLINE[id(model)] = (model, params, (reach, weights.astype(complex), lengths[:, None, None]))
+    _OUTLINE[id(model)] = (model, params, (reach, weights, lengths))
     return _OUTLINE[id(model)][2]
 
 

@@ -28,6 +28,7 @@ from spacecapture_env.kinematics import VirtualManipulator
 from spacecapture_env.params import ActuatorLimits, RobotParams
 
 ACTION_ATOL = 1e-6
+GRID_ATOL_RAD = 1e-12  # numpy's SIMD transcendental functions against libm's: a few ulp of angles ≤ 2π
 TIME_ATOL_S = 1e-6
 
 
@@ -332,7 +333,12 @@ def test_best_capture_point_equals_the_whole_array_search(robot):
 
 
 def test_chord_grid_equals_the_kinematics_batch_functions(robot):
-    """chord_candidates computes inverse kinematics and D as vm's batch functions do, bit for bit."""
+    """chord_candidates computes inverse kinematics and D as vm's batch functions do.
+
+    Bit for bit where numpy's sin, cos, arccos and arctan2 are libm's (the compiled grid calls libm);
+    numpy's SIMD versions (with AVX-512) may differ in the last bits, hence the 1e-12 (rad) tolerance and
+    the limit tests' margin.
+    """
     _, _, vm = robot
     limits = ActuatorLimits()
     rng = np.random.default_rng(14)
@@ -349,16 +355,22 @@ def test_chord_grid_equals_the_kinematics_batch_functions(robot):
         np.testing.assert_array_equal(c.s_values, np.linspace(c.s_values[0], c.s_values[-1], len(c.s_values)))
         np.testing.assert_array_equal(c.points, point[None, :] + (velocity / c.speed)[None, :] * c.s_values[:, None])
         t1, t2, reachable = vm.inverse_kinematics_batch(c.points, attitude, elbow)
-        np.testing.assert_array_equal(c.t1, t1)
-        np.testing.assert_array_equal(c.t2, t2)
-        np.testing.assert_array_equal(c.dexterity, vm.dexterity_batch(t2))
+        np.testing.assert_allclose(c.t1, t1, rtol=0.0, atol=GRID_ATOL_RAD)
+        np.testing.assert_allclose(c.t2, t2, rtol=0.0, atol=GRID_ATOL_RAD)
+        np.testing.assert_allclose(c.dexterity, vm.dexterity_batch(t2), rtol=0.0, atol=GRID_ATOL_RAD)
         lo, hi = limits.joint_angle_min, limits.joint_angle_max
         in_limits = (t1 >= lo[0]) & (t1 <= hi[0]) & (t2 >= lo[1]) & (t2 <= hi[1])
-        np.testing.assert_array_equal(c.ok, reachable & in_limits)
+        edges = np.concatenate([t1 - lo[0], hi[0] - t1, t2 - lo[1], hi[1] - t2]).reshape(4, -1)
+        clear_of_edges = np.all(np.abs(edges) > GRID_ATOL_RAD, axis=0)
+        np.testing.assert_array_equal(c.ok[clear_of_edges], (reachable & in_limits)[clear_of_edges])
 
 
 def test_policy_dynamics_equal_the_model(robot):
-    """The mass matrix and feed-forward the policy computes once per decision equal the model's own."""
+    """The mass matrix and feed-forward the policy computes once per decision equal the model's own.
+
+    To rounding: the policy's compiled kernels sum in their own order and take M⁻¹'s first row from
+    cofactors, the model calls numpy's matmul and LAPACK.
+    """
     env = gym.make("SpaceCapture-Paper-v1")
     policy = make_policy("cpc", env)
     env.close()
@@ -368,10 +380,12 @@ def test_policy_dynamics_equal_the_model(robot):
         q = tuple(float(x) for x in rng.uniform(-math.pi, math.pi, 3))
         qd = tuple(float(x) for x in rng.normal(0.0, 0.05, 3))
         tau = rng.normal(0.0, 1.0, 2)
-        np.testing.assert_array_equal(policy.relative_mass_matrix(q), model.relative_mass_matrix(q))
+        relative = model.relative_mass_matrix(q)  # kg·m², entries up to ≈ 400
+        np.testing.assert_allclose(policy.relative_mass_matrix(q), relative, rtol=1e-13, atol=1e-12)
         none, full = policy.wheel_torques_for_base_acceleration(q, qd, ((0.0, 0.0), tau), 0.0)
-        assert none == model.wheel_torque_for_base_acceleration(q, qd, (0.0, 0.0), 0.0)
-        assert full == model.wheel_torque_for_base_acceleration(q, qd, tau, 0.0)
+        for torque, joint_torques in ((none, (0.0, 0.0)), (full, tau)):  # N·m
+            reference = model.wheel_torque_for_base_acceleration(q, qd, joint_torques, 0.0)
+            assert torque == pytest.approx(reference, rel=1e-10, abs=1e-14)
 
 
 def test_bench_reports_single_and_batched_cost_beside_the_env_step(tmp_path):
