@@ -1,17 +1,23 @@
-"""The planner's inner loops, compiled (numba): the chord grid and the three clearance tests over candidates.
+"""The expert's inner loops, compiled (numba): the chord grid, the clearance tests, the mass matrix.
 
-Each kernel does, per element, what the numpy or scalar Python code it replaces did, in the same
-order of floating-point operations where its callers need the same bits (the chord grid: its tests
-compare it with ``VirtualManipulator``'s batch functions by ``==``), and within far less than
-:data:`~baselines.clearance.EDGE_MARGIN_M` elsewhere (the clearance tests: a distance that near its
-threshold is handed back, marked, to the plain computation, so every verdict stays that of measuring
-every sample).  Why compiled: a decision asks these of up to 100 chord points, and in numpy or
-Python each one was tens of small calls (the profile's two leaders, ``contact_free_capture`` and
-``chord_candidates``); here each is one call.
+Each kernel does, per element, what the numpy or scalar Python code it replaced did:
+- the chord grid in the same order of floating-point operations, so it equals
+  ``VirtualManipulator``'s batch functions bit for bit where numpy's sin, cos, arccos and arctan2 are
+  libm's (numba calls libm; numpy's SIMD versions on AVX-512 may differ in the last bits);
+- the three clearance tests within far less than :data:`~baselines.clearance.EDGE_MARGIN_M`: a distance
+  that near its threshold is handed back, marked, to the plain computation, so every verdict stays
+  that of measuring every sample;
+- the mass matrix and the wheel's feed-forward to rounding (their own summation order, M⁻¹'s first
+  row from cofactors).
+
+Why compiled: a decision asks the clearance tests of up to 100 chord points, and in numpy or Python
+each one was tens of small calls (the profile's two leaders were ``contact_free_capture`` and
+``chord_candidates``); here each is one call.  On the full benchmark's 2 000 episodes the records are
+identical, field for field, to those of the code before (README, "The full scripted benchmark").
 
 ``error_model="numpy"``: a division by zero gives inf or NaN as in numpy, not an exception.
 ``cache=True`` keeps the machine code beside this file (``__pycache__``), so a new process loads it
-instead of compiling again.
+instead of compiling again (the first run in a new checkout compiles them, ≈ 5 s).
 """
 
 from __future__ import annotations

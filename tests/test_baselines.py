@@ -639,6 +639,24 @@ def test_kalman_filter_on_arc():
     assert pos_err <= tol
 
 
+def test_kalman_filter_update_is_the_textbook_update():
+    """The compiled update equals x⁻ = F x, P⁻ = F P Fᵀ + Q, K = P⁻ Hᵀ S⁻¹ in numpy's matrix form, to rounding."""
+    rng = np.random.default_rng(21)
+    kf = TargetKalmanFilter(dt=DT, camera_sigma=0.005, angle_sigma=math.radians(0.1))
+    h = np.eye(2, 4)
+    kf.update(np.array([-4.0, -1.0]))
+    for _ in range(300):
+        x, p = kf.x.copy(), kf.P.copy()
+        z = x[:2] + rng.normal(0.0, 0.02, 2)
+        r_var = kf.camera_var + 3.0 * kf.angle_var * float(z @ z)
+        prior = kf.F @ p @ kf.F.T + kf.Q
+        gain = prior @ h.T @ np.linalg.inv(h @ prior @ h.T + r_var * np.eye(2))
+        kf.update(z)
+        predicted = kf.F @ x
+        np.testing.assert_allclose(kf.x, predicted + gain @ (z - h @ predicted), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(kf.P, prior - gain @ h @ prior, rtol=1e-9, atol=1e-15)
+
+
 # --- 9. Case D: report "can't" and do no harm ------------------------------------------------------------------
 CASE_D_SCENARIO = {
     "base_attitude_deg": 0.0,
