@@ -94,6 +94,7 @@ class CapturePolicy(Policy):
         self._joint_torque_limits = tuple(float(t) for t in k.limits.joint_torque_max)  # N·m
         self._joint_rate_max = np.array(k.limits.joint_rate_max)
         self._dynamics: tuple[tuple[float, ...], np.ndarray, np.ndarray] | None = None  # (q, φ_k − φ_l, M(φ))
+        self._relative: tuple[tuple[float, ...], np.ndarray] | None = None  # (q, the locked inertia in q)
         self._workspace_radii = (self.vm.gws_radius, self.vm.cws_radius, self.vm.rws_radius)
         self.reset()
 
@@ -394,6 +395,7 @@ class CapturePolicy(Policy):
             model.coupling, model.body_inertias, model.rotor_inertia, float(q[0]), float(q[1]), float(q[2])
         )
         self._dynamics = (tuple(q), diff, mm)
+        self._relative = (tuple(q), relative)
         return relative
 
     def wheel_torques_for_base_acceleration(

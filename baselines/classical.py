@@ -62,6 +62,22 @@ class GJMPolicy(CapturePolicy):
         return np.array(r.joint_angles), point, 0.0, s / speed, 1
 
     def plan_joint_rates(self, r: Reading, v_ed: np.ndarray, omega0_d: float) -> np.ndarray:
-        j_g, _ = self.model.generalized_jacobian((r.base_attitude, *r.joint_angles))
+        """Θ̇d = J_gᵀ (J_g J_gᵀ + λ² I)⁻¹ v_ed, damped least squares on the generalized Jacobian.
+
+        J_g = Ĵ_m2 − Ĵ_b2 H_Θ / H_b is the model's ``generalized_jacobian``, built from this decision's
+        locked inertia (the policy's mass matrix, already computed) and the 2×2 solve written out.
+        """
+        q = (r.base_attitude, *r.joint_angles.tolist())
+        relative = self._relative[1] if self._relative is not None and self._relative[0] == q else None
+        if relative is None:
+            relative = self.relative_mass_matrix(q)
+        h_b, h1, h2 = relative[0].tolist()
+        (jb0, jb1), ((m00, m01), (m10, m11)) = (a.tolist() for a in self.vm.jacobians(q[0], q[1:]))
+        g00, g01 = m00 - jb0 * h1 / h_b, m01 - jb0 * h2 / h_b
+        g10, g11 = m10 - jb1 * h1 / h_b, m11 - jb1 * h2 / h_b
         lam2 = self.JG_DAMPING**2
-        return j_g.T @ np.linalg.solve(j_g @ j_g.T + lam2 * np.eye(2), v_ed)
+        a00, a01, a11 = g00 * g00 + g01 * g01 + lam2, g00 * g10 + g01 * g11, g10 * g10 + g11 * g11 + lam2
+        vx, vy = v_ed.tolist()
+        det = a00 * a11 - a01 * a01
+        y0, y1 = (a11 * vx - a01 * vy) / det, (a00 * vy - a01 * vx) / det
+        return np.array([g00 * y0 + g10 * y1, g01 * y0 + g11 * y1])

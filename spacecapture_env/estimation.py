@@ -30,21 +30,52 @@ import dataclasses
 import math
 
 import numpy as np
+from numba import njit
 
 from .kinematics import VirtualManipulator
 
 DEFAULT_ACCEL_NOISE = 2e-4  # m/s² (white acceleration spectral level, per axis)
 VELOCITY_SIGMA_FLOOR = 1e-6  # m/s: keeps log10 finite for a noise-free camera
-_EYE2 = np.eye(2)
 
-try:  # np.linalg.inv's own kernel without its argument checks (the innovation covariance is 2×2 positive definite)
-    from numpy.linalg import _umath_linalg
 
-    def _inverse(matrix: np.ndarray) -> np.ndarray:
-        return _umath_linalg.inv(matrix, signature="d->d")
+@njit(cache=True, error_model="numpy")
+def _kalman_step(
+    f: np.ndarray, q: np.ndarray, x: np.ndarray, p: np.ndarray, z0: float, z1: float, r_var: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(x, P) after predicting one period (F, Q) and fusing the position reading (z0, z1) of variance r_var.
 
-except ImportError:  # pragma: no cover - another numpy layout
-    _inverse = np.linalg.inv
+    The textbook update, x⁻ = F x, P⁻ = F P Fᵀ + Q, K = P⁻ Hᵀ (H P⁻ Hᵀ + R)⁻¹, x = x⁻ + K (z − H x⁻),
+    P = P⁻ − K H P⁻ with H = [I 0], written out over the 4×4 and 2×2 blocks.  Compiled: one call per
+    step instead of a dozen small numpy ones (a third of a scripted policy's own cost per decision).
+    """
+    n = 4
+    predicted = np.zeros(n)
+    fp = np.zeros((n, n))
+    for i in range(n):
+        for k in range(n):
+            predicted[i] += f[i, k] * x[k]
+            for j in range(n):
+                fp[i, j] += f[i, k] * p[k, j]
+    prior = q.copy()
+    for i in range(n):
+        for j in range(n):
+            for k in range(n):
+                prior[i, j] += fp[i, k] * f[j, k]
+    s00, s01, s10, s11 = prior[0, 0] + r_var, prior[0, 1], prior[1, 0], prior[1, 1] + r_var
+    det = s00 * s11 - s01 * s10
+    inv00, inv01, inv10, inv11 = s11 / det, -s01 / det, -s10 / det, s00 / det
+    innovation0, innovation1 = z0 - predicted[0], z1 - predicted[1]
+    gain = np.empty((n, 2))
+    for i in range(n):
+        gain[i, 0] = prior[i, 0] * inv00 + prior[i, 1] * inv10
+        gain[i, 1] = prior[i, 0] * inv01 + prior[i, 1] * inv11
+    state = np.empty(n)
+    posterior = np.empty((n, n))
+    for i in range(n):
+        state[i] = predicted[i] + gain[i, 0] * innovation0 + gain[i, 1] * innovation1
+        for j in range(n):
+            posterior[i, j] = prior[i, j] - (gain[i, 0] * prior[0, j] + gain[i, 1] * prior[1, j])
+    return state, posterior
 
 
 class TargetKalmanFilter:
@@ -81,12 +112,7 @@ class TargetKalmanFilter:
             self.P = np.diag([r_var, r_var, 0.1**2, 0.1**2])  # speeds up to ~0.1 m/s a priori
             self.updates = 1
             return
-        x = self.F @ self.x
-        p = self.F @ self.P @ self.F.T + self.Q
-        s = p[:2, :2] + _EYE2 * r_var
-        k = p[:, :2] @ _inverse(s)
-        self.x = x + k @ (z - x[:2])
-        self.P = p - k @ p[:2, :]
+        self.x, self.P = _kalman_step(self.F, self.Q, self.x, self.P, float(z[0]), float(z[1]), r_var)
         self.updates += 1
 
     @property

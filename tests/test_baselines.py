@@ -702,6 +702,45 @@ def test_cpc_case_d_plan_carries_no_capture_plan(case_d_run):
 
 
 # --- 10. the classical baselines -----------------------------------------------------------------------------------
+def test_planned_joint_rates_realize_the_commanded_hand_velocity():
+    """Away from θ2's singular band, Ĵ_b2·ω0d + Ĵ_m2·Θ̇d = v_ed (eqs 42–45), and inside it the damped
+    reciprocal of eq 46 (the matrix of ``base_frame_inverse``) gives the rates."""
+    vm = VirtualManipulator.from_params(RobotParams())
+    rng = np.random.default_rng(23)
+    for _ in range(300):
+        attitude, omega0_d = rng.uniform(-math.pi, math.pi), rng.normal(0.0, 0.01)
+        joints = rng.uniform(-math.pi, math.pi, 2)
+        v_ed = rng.normal(0.0, 0.05, 2)
+        rates = planning.joint_rates(vm, attitude, joints, v_ed, omega0_d)
+        j_b, j_m = vm.jacobians(attitude, joints)
+        k_s = math.sin(joints[1])
+        if abs(k_s) >= planning.SINGULARITY_BAND:
+            np.testing.assert_allclose(j_b * omega0_d + j_m @ rates, v_ed, rtol=1e-9, atol=1e-12)
+        c, s = math.cos(attitude), math.sin(attitude)
+        inertial = v_ed - j_b * omega0_d
+        in_base = np.array([c * inertial[0] + s * inertial[1], -s * inertial[0] + c * inertial[1]])
+        damped = vm.base_frame_inverse(joints, planning.damped_reciprocal_damping(k_s))
+        np.testing.assert_allclose(rates, damped @ in_base, rtol=1e-12, atol=1e-15)
+
+
+def test_gjm_joint_rates_are_the_damped_generalized_jacobian_solution():
+    """gjm's Θ̇d = J_gᵀ (J_g J_gᵀ + λ² I)⁻¹ v_ed with the model's own J_g, to rounding."""
+    from spacecapture_env.estimation import Reading
+
+    env = _make_paper_env()
+    policy = make_policy("gjm", env)
+    env.close()
+    rng = np.random.default_rng(22)
+    lam2 = policy.JG_DAMPING**2
+    for _ in range(200):
+        q = rng.uniform(-math.pi, math.pi, 3)
+        v_ed = rng.normal(0.0, 0.05, 2)
+        r = Reading(float(q[0]), 0.0, q[1:].copy(), np.zeros(2), 0.0, np.zeros(2), np.zeros(2))
+        j_g, _ = policy.model.generalized_jacobian(tuple(q.tolist()))
+        expected = j_g.T @ np.linalg.solve(j_g @ j_g.T + lam2 * np.eye(2), v_ed)
+        np.testing.assert_allclose(policy.plan_joint_rates(r, v_ed, 0.0), expected, rtol=1e-9, atol=1e-13)
+
+
 def test_gjm_never_uses_the_wheel():
     env = _make_paper_env()
     policy = make_policy("gjm", env)
