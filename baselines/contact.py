@@ -60,7 +60,7 @@ def wrist_clears_path_end(
 
     Candidate i captures at path parameter ``capture_s[i]`` (m from ``path_start`` along the unit
     ``direction``); the stretch is [capture_s[i] − ``stretch_m``, capture_s[i]], cut at the path's start.
-    The wrist comes from the links' weights in scalar arithmetic; a gap within
+    The wrist comes from the links' weights, in a compiled loop (:mod:`baselines.kernels`); a gap within
     :data:`~baselines.clearance.EDGE_MARGIN_M` of the clearance sends the question to
     :func:`_wrist_clears_path_end_by_outline` (the reference), so the verdicts are exactly its own.
     """
