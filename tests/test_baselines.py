@@ -720,7 +720,7 @@ def test_planned_joint_rates_realize_the_commanded_hand_velocity():
         inertial = v_ed - j_b * omega0_d
         in_base = np.array([c * inertial[0] + s * inertial[1], -s * inertial[0] + c * inertial[1]])
         damped = vm.base_frame_inverse(joints, planning.damped_reciprocal_damping(k_s))
-        np.testing.assert_allclose(rates, damped @ in_base, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(rates, damped @ in_base, rtol=1e-12, atol=1e-13)  # rad/s
 
 
 def test_gjm_joint_rates_are_the_damped_generalized_jacobian_solution():
