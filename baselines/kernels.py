@@ -71,7 +71,7 @@ def chord_grid(
     delta = stop - start
     step = delta / (n - 1) if n > 1 else 0.0
     l1l1, l2l2, twice = l1 * l1, l2 * l2, 2.0 * l1 * l2
-    frob_k, frob_c, det_k = 2.0 * l1 * l2, l1 * l1 + 2.0 * l2 * l2, l1 * l2
+    frob_k, frob_c, det_k = twice, l1 * l1 + 2.0 * l2 * l2, l1 * l2  # D of eqs 32–33 from sin θ2, cos θ2
     for i in range(n):
         if n == 1:  # np.linspace(start, stop, 1) is [start]
             value = start
