@@ -93,8 +93,8 @@ class CapturePolicy(Policy):
         self.filter = TargetKalmanFilter(self.dt, k.noise.camera_m, math.radians(k.noise.angle_deg))
         self._joint_torque_limits = tuple(float(t) for t in k.limits.joint_torque_max)  # N·m
         self._joint_rate_max = np.array(k.limits.joint_rate_max)
-        self._dynamics: tuple[tuple[float, ...], np.ndarray, np.ndarray] | None = None  # (q, φ_k − φ_l, M(φ))
-        self._relative: tuple[tuple[float, ...], np.ndarray] | None = None  # (q, the locked inertia in q)
+        # (q, φ_k − φ_l, M(φ), the locked inertia in q) of this decision
+        self._dynamics: tuple[tuple[float, ...], np.ndarray, np.ndarray, np.ndarray] | None = None
         self._workspace_radii = (self.vm.gws_radius, self.vm.cws_radius, self.vm.rws_radius)
         self.reset()
 
@@ -394,9 +394,14 @@ class CapturePolicy(Policy):
         relative, mm, diff = kernels.mass_matrices(
             model.coupling, model.body_inertias, model.rotor_inertia, float(q[0]), float(q[1]), float(q[2])
         )
-        self._dynamics = (tuple(q), diff, mm)
-        self._relative = (tuple(q), relative)
+        self._dynamics = (tuple(q), diff, mm, relative)
         return relative
+
+    def decision_mass_matrix(self, q: tuple[float, ...]) -> np.ndarray:
+        """:meth:`relative_mass_matrix` at ``q``, taken from this decision's cache when it was computed there."""
+        if self._dynamics is not None and self._dynamics[0] == tuple(q):
+            return self._dynamics[3]
+        return self.relative_mass_matrix(q)
 
     def wheel_torques_for_base_acceleration(
         self,
@@ -408,7 +413,7 @@ class CapturePolicy(Policy):
         """The model's ``wheel_torque_for_base_acceleration`` for each of ``joint_torques`` (one compiled call)."""
         if self._dynamics is None or self._dynamics[0] != tuple(q):
             self.relative_mass_matrix(q)
-        _, diff, mm = self._dynamics
+        _, diff, mm, _ = self._dynamics
         w0, w1, w2 = (float(w) for w in qd)
         rates = np.array([w0, w0 + w1, w0 + w1 + w2])  # φ̇ = R q̇
         torques = np.array([[float(t) for t in tau] for tau in joint_torques])

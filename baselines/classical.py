@@ -68,10 +68,7 @@ class GJMPolicy(CapturePolicy):
         locked inertia (the policy's mass matrix, already computed) and the 2×2 solve written out.
         """
         q = (r.base_attitude, *r.joint_angles.tolist())
-        relative = self._relative[1] if self._relative is not None and self._relative[0] == q else None
-        if relative is None:
-            relative = self.relative_mass_matrix(q)
-        h_b, h1, h2 = relative[0].tolist()
+        h_b, h1, h2 = self.decision_mass_matrix(q)[0].tolist()
         (jb0, jb1), ((m00, m01), (m10, m11)) = (a.tolist() for a in self.vm.jacobians(q[0], q[1:]))
         g00, g01 = m00 - jb0 * h1 / h_b, m01 - jb0 * h2 / h_b
         g10, g11 = m10 - jb1 * h1 / h_b, m11 - jb1 * h2 / h_b

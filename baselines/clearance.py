@@ -95,25 +95,21 @@ def arm_clears_path(
     if not unsure_count:
         return verdicts == 1
     # A sample within EDGE_MARGIN_M of the clearance: those candidates measured at every sample, as before.
-    clear = (verdicts == 1).tolist()
-    unsure = np.flatnonzero(verdicts == kernels.UNSURE).tolist()
-    if unsure:
-        index = np.array(unsure)
-        exact = _arm_clears_path_every_sample(
-            model,
-            base_attitude,
-            t1[index],
-            t2[index],
-            capture_s[index],
-            path_start,
-            path_direction,
-            clearance,
-            gripper_length,
-            sample_m,
-        )
-        for i, verdict in zip(unsure, exact.tolist(), strict=True):
-            clear[i] = verdict
-    return np.array(clear, dtype=bool)
+    clear = verdicts == 1
+    index = np.flatnonzero(verdicts == kernels.UNSURE)
+    clear[index] = _arm_clears_path_every_sample(
+        model,
+        base_attitude,
+        t1[index],
+        t2[index],
+        capture_s[index],
+        path_start,
+        path_direction,
+        clearance,
+        gripper_length,
+        sample_m,
+    )
+    return clear
 
 
 def _arm_clears_path_every_sample(

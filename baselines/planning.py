@@ -148,17 +148,9 @@ def joint_rates(
     inertial_x = v_ed[0] - -p_y * omega0_d
     inertial_y = v_ed[1] - p_x * omega0_d
     in_x, in_y = c * inertial_x + s * inertial_y, -s * inertial_x + c * inertial_y
-    # vm.base_frame_inverse(joint_angles, λ_s) @ in_base, in Python floats (the same matrix, fewer calls).
-    t1, t2 = float(joint_angles[0]), float(joint_angles[1])
-    s1, c1 = math.sin(t1), math.cos(t1)
-    s12, c12 = math.sin(t1 + t2), math.cos(t1 + t2)
-    k_s = math.sin(t2)
-    damping = damped_reciprocal_damping(k_s)
-    recip = k_s / (k_s * k_s + damping * damping) if damping > 0.0 else 1.0 / k_s
-    scale = recip / (l1 * l2)
-    first = scale * (l2 * c12 * in_x + l2 * s12 * in_y)
-    second = scale * ((-l1 * c1 - l2 * c12) * in_x + (-l1 * s1 - l2 * s12) * in_y)
-    return np.array([first, second])
+    damping = damped_reciprocal_damping(math.sin(float(joint_angles[1])))
+    scale, ((a, b), (c2, d)) = vm.base_frame_inverse_factors(joint_angles, damping)  # applied in Python floats
+    return np.array([scale * (a * in_x + b * in_y), scale * (c2 * in_x + d * in_y)])
 
 
 def limit_joint_rates(rates: np.ndarray, rate_max: float, h_theta: np.ndarray, momentum_max: float) -> np.ndarray:

@@ -107,18 +107,24 @@ class VirtualManipulator:
         keeping eq 45's matrix (the printed eq 46 has c12/s12 where c1/s1 belong
         and drops the k_s factor: inverting eq 45's matrix shows both misprints).
         """
-        t1, t2 = joint_angles
+        scale, rows = self.base_frame_inverse_factors(joint_angles, damping)
+        return scale * np.array(rows)
+
+    def base_frame_inverse_factors(
+        self, joint_angles: Sequence[float], damping: float = 0.0
+    ) -> tuple[float, tuple[tuple[float, float], tuple[float, float]]]:
+        """:meth:`base_frame_inverse` as (scale, rows) in Python floats: the matrix is scale · rows.
+
+        For callers that apply it to a vector in floats (the planner's joint rates, once per decision).
+        """
+        t1, t2 = float(joint_angles[0]), float(joint_angles[1])
         s1, c1 = math.sin(t1), math.cos(t1)
         s12, c12 = math.sin(t1 + t2), math.cos(t1 + t2)
         k_s = math.sin(t2)
         recip = k_s / (k_s * k_s + damping * damping) if damping > 0.0 else 1.0 / k_s
         scale = recip / (self.L1_hat * self.L2_hat)
-        return scale * np.array(
-            [
-                [self.L2_hat * c12, self.L2_hat * s12],
-                [-self.L1_hat * c1 - self.L2_hat * c12, -self.L1_hat * s1 - self.L2_hat * s12],
-            ]
-        )
+        l1, l2 = self.L1_hat, self.L2_hat
+        return scale, ((l2 * c12, l2 * s12), (-l1 * c1 - l2 * c12, -l1 * s1 - l2 * s12))
 
     def dexterity(self, base_attitude: float, joint_angles: Sequence[float]) -> float:
         """D = 1/cond(Ĵ_m2) in [0, 1] (eqs 32–33; the paper prints it in %)."""
