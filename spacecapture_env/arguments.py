@@ -185,3 +185,34 @@ def check_capture_test(tolerance_m: float, speed_max_m_s: float) -> tuple[float,
     tolerance_m = check_range(own, "tolerance_m", tolerance_m, 1e-4, 0.5, "m")
     speed_max_m_s = check_range(own, "speed_max_m_s", speed_max_m_s, 1e-4, 1.0, "m/s")
     return tolerance_m, speed_max_m_s
+
+
+# --- the native vector env's own arguments -----------------------------------------
+PHYSICS_THREADS_MAX = 64  # more threads than cores only adds switching
+
+
+def check_num_envs(num_envs: object) -> int:
+    """``num_envs`` as an int ≥ 1, else ``TypeError``/``ValueError`` naming the field and its range."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+        raise InputTypeError(f"num_envs must be an int in [1, inf), got {short_repr(num_envs)}")
+    if int(num_envs) < 1:
+        raise ValueError(f"num_envs={int(num_envs)} is outside the allowed range [1, inf)")
+    return int(num_envs)
+
+
+def check_physics_threads(value: object) -> int:
+    """``physics_threads`` as an int in [1, :data:`PHYSICS_THREADS_MAX`], else ``TypeError``/``ValueError``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InputTypeError(f"physics_threads must be an int in [1, {PHYSICS_THREADS_MAX}], got {short_repr(value)}")
+    if not 1 <= int(value) <= PHYSICS_THREADS_MAX:
+        raise ValueError(f"physics_threads={int(value)} is outside the allowed range [1, {PHYSICS_THREADS_MAX}]")
+    return int(value)
+
+
+def check_max_episode_steps(value: object) -> int | None:
+    """``max_episode_steps`` as None or an int ≥ 1 (the vector env's TimeLimit), else ``ValueError``."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < 1:
+        raise ValueError(f"max_episode_steps must be None or an int in [1, inf), got {short_repr(value)}")
+    return int(value)

@@ -1,7 +1,8 @@
 """Speed benchmark: this env's steps/s beside Acrobot-v1's, and its vector envs' env-steps/s, in one process.
 
     python -m spacecapture_env.bench [--steps 20000] [--env SpaceCapture-Paper-v1] [--vector-sizes 8 16]
-                                     [--native-only-sizes 64] [--repeats 3] [--no-async] [--json FILE]
+                                     [--native-only-sizes 64] [--physics-threads 1 2] [--repeats 3]
+                                     [--no-async] [--json FILE]
 
 Each env is stepped through ``gym.make`` / ``gym.make_vec`` (so the standard
 wrappers are included) with random actions drawn by ``action_space.sample()``
@@ -11,7 +12,9 @@ resetting when an episode ends (the vector envs autoreset).  Vector envs are
 timed in env-steps per second (vector steps × num_envs): the native vector env
 (``vectorization_mode="vector_entry_point"``, :mod:`spacecapture_env.vector`)
 beside ``make_vec``'s ``sync`` and ``async`` at the same N, and beside
-Acrobot-v1 per env-step.  The runs are interleaved — each repeat times every
+Acrobot-v1 per env-step; the native env once per ``--physics-threads`` count
+(its sub-steps in that many threads, :class:`~spacecapture_env.vector.SpaceCaptureVectorEnv`;
+every other competitor runs on one core).  The runs are interleaved — each repeat times every
 competitor once, in turn — and the best of ``--repeats`` is kept, so load from
 other processes on a shared machine hits all of them alike; the 1-minute load
 average is printed with the machine.
@@ -30,6 +33,8 @@ import gymnasium as gym
 import numpy as np
 
 import spacecapture_env  # noqa: F401  (registers the ids)
+
+from .arguments import PHYSICS_THREADS_MAX
 
 VECTOR_MODES = ("vector_entry_point", "sync", "async")
 MODE_LABELS = {"vector_entry_point": "native", "sync": "sync", "async": "async"}
@@ -53,9 +58,11 @@ def _single_runner(env_id: str, steps: int, seed: int, **kwargs: object) -> tupl
     return run, env.close
 
 
-def _vector_runner(env_id: str, num_envs: int, steps: int, seed: int, mode: str) -> tuple[Callable, Callable]:
-    """(timed run → env-steps/s, close) for ``gym.make_vec(env_id, num_envs, vectorization_mode=mode)``."""
-    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
+def _vector_runner(
+    env_id: str, num_envs: int, steps: int, seed: int, mode: str, **kwargs: object
+) -> tuple[Callable, Callable]:
+    """(timed run → env-steps/s, close) for ``gym.make_vec(env_id, num_envs, vectorization_mode=mode, **kwargs)``."""
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode, **kwargs)
     envs.action_space.seed(seed)
     actions = [envs.action_space.sample() for _ in range(max(1, steps // num_envs))]
     envs.reset(seed=seed)
@@ -117,12 +124,22 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument(
         "--native-only-sizes", type=int, nargs="*", default=[], help="more N for the native vector env alone"
     )
+    parser.add_argument(
+        "--physics-threads",
+        type=int,
+        nargs="+",
+        default=[1, 2],
+        help="the native env's physics threads, each count timed (default: 1 2)",
+    )
     parser.add_argument("--no-async", action="store_true", help="skip make_vec async (N processes)")
     parser.add_argument("--json", default=None, help="also write the numbers to this JSON file")
     args = parser.parse_args(argv)
     sizes_given = [*args.vector_sizes, *args.native_only_sizes]
     if args.steps < 100 or args.repeats < 1 or args.num_envs < 1 or any(n < 1 for n in sizes_given):
         parser.error("--steps must be ≥ 100, --repeats ≥ 1, --num-envs and --vector-sizes ≥ 1")
+    if any(not 1 <= t <= PHYSICS_THREADS_MAX for t in args.physics_threads):
+        parser.error(f"--physics-threads must be in [1, {PHYSICS_THREADS_MAX}]")
+    threaded = sorted(set(args.physics_threads) - {1})
     runners: dict[str, Callable[[int], float]] = {}
     closers = []
     for name, env_id in (("single", args.env), ("acrobot", "Acrobot-v1")):
@@ -137,6 +154,10 @@ def main(argv: list[str] | None = None) -> dict:
     for n in sorted(set(args.native_only_sizes) - set(args.vector_sizes)):
         run, close = _vector_runner(args.env, n, args.steps, 0, "vector_entry_point")
         runners[f"native_{n}"], closers = run, [*closers, close]
+    for n in sorted({*args.vector_sizes, *args.native_only_sizes}):
+        for t in threaded:
+            run, close = _vector_runner(args.env, n, args.steps, 0, "vector_entry_point", physics_threads=t)
+            runners[f"native_{n}_threads_{t}"], closers = run, [*closers, close]
     try:
         best = best_of(runners, args.repeats)
     finally:
@@ -161,6 +182,13 @@ def main(argv: list[str] | None = None) -> dict:
     for n in sorted(set(args.native_only_sizes) - set(args.vector_sizes)):
         result[f"native_vector_{n}_env_steps_per_s"] = round(best[f"native_{n}"])
         result[f"native_{n}_over_acrobot_per_env_step"] = round(best[f"native_{n}"] / acrobot, 3)
+    for n in sorted({*args.vector_sizes, *args.native_only_sizes}):
+        for t in threaded:
+            native = best[f"native_{n}_threads_{t}"]
+            result[f"native_vector_{n}_threads_{t}_env_steps_per_s"] = round(native)
+            if n in args.vector_sizes:
+                result[f"native_{n}_threads_{t}_over_sync"] = round(native / best[f"sync_{n}"], 3)
+            result[f"native_{n}_threads_{t}_over_acrobot_per_env_step"] = round(native / acrobot, 3)
     result["repeats"] = args.repeats
     result["machine"] = machine_line()
     for key, value in result.items():

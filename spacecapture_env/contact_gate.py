@@ -22,6 +22,7 @@ import functools
 import math
 
 import numpy as np
+from numba import njit
 
 from .dynamics import REL_TO_ABS, FreeFloatingModel
 from .params import ActuatorLimits, RobotParams
@@ -90,27 +91,8 @@ class ContactGate:
         self.robot_radius = robot_radius(params)
         self.link_radius = params.link_radius
         a, b = params.joint_to_com, params.com_to_next
-        self.link_ends = ((-a[0], b[0]), (-a[1], b[1]))  # along each link's x axis from its CoM (m)
+        self._link_ends = np.array([[-a[0], b[0]], [-a[1], b[1]]])  # along each link's x axis from its CoM (m)
         self.hold = np.zeros(num_envs, dtype=np.int64)  # decisions after the next in which no contact can occur
-
-    def gap(self, bodies: np.ndarray, target_position: np.ndarray) -> float:
-        """Lower bound on the gap (m) between a target's circle and its robot's shapes.
-
-        ``bodies`` is one slot's (5, 6) rows of :meth:`SharedSpace.read_bodies`, ``target_position``
-        its target (m).  Plain floats: the gate looks at a few slots per decision.
-        """
-        tx, ty = float(target_position[0]), float(target_position[1])
-        rows = bodies.tolist()
-        bx, by = rows[0][1], rows[0][2]
-        gap = math.hypot(tx - bx, ty - by) - self.base_radius
-        for (back, front), (angle, x, y, *_) in zip(self.link_ends, rows[1:3], strict=True):
-            c, s = math.cos(angle), math.sin(angle)
-            x0, y0 = x + back * c, y + back * s
-            dx, dy = (front - back) * c, (front - back) * s  # the link's axis, CoM-back to CoM-front
-            along = min(max(((tx - x0) * dx + (ty - y0) * dy) / (dx * dx + dy * dy), 0.0), 1.0)
-            gap = min(gap, math.hypot(tx - x0 - along * dx, ty - y0 - along * dy) - self.link_radius)
-        disc = math.hypot(tx, ty) - self.robot_radius  # the whole robot's disc: a second lower bound
-        return max(gap, disc) - self.target_radius
 
     def needed(
         self,
@@ -128,16 +110,88 @@ class ContactGate:
         (a target with random accelerations, whose later speed is unknown: looked at every decision)
         are those rows'.
         """
-        hold = self.hold[rows] - 1
-        needed = np.zeros(len(hold), dtype=bool)
-        for j in np.flatnonzero((hold < 0) | present).tolist():
-            closing = (self.speed + float(target_speed[j]) + GATE_TARGET_SPEED_MARGIN_M_S) * self.period
-            limit = closing + GATE_CLEARANCE_M + (GATE_HYSTERESIS_M if present[j] else 0.0)
-            gap = self.gap(bodies[j], target_position[j])
-            if gap <= limit:
-                needed[j], hold[j] = True, 0
-            else:  # safe for ⌊(gap − clearance) / closing⌋ decisions, this one included
-                free = min(math.floor((gap - GATE_CLEARANCE_M) / closing), GATE_HOLD_MAX_DECISIONS)
-                hold[j] = 0 if accelerated[j] else max(free, 1) - 1
+        hold = self.hold[rows]  # a copy for an index array, a view for a slice: written back below
+        needed = np.empty(len(hold), dtype=bool)
+        _needed_rows(
+            hold,
+            present,
+            bodies,
+            target_position,
+            target_speed,
+            accelerated,
+            (self.speed, self.period, self.base_radius, self.link_radius, self.robot_radius, self.target_radius),
+            self._link_ends,
+            needed,
+        )
         self.hold[rows] = hold
         return needed
+
+
+@njit(cache=True, error_model="numpy")
+def gap_bound(
+    bodies: np.ndarray,
+    tx: float,
+    ty: float,
+    link_ends: np.ndarray,
+    base_radius: float,
+    link_radius: float,
+    robot_radius: float,
+    target_radius: float,
+) -> float:
+    """Lower bound on the gap (m) between a target's circle at (``tx``, ``ty``) and its robot's shapes.
+
+    ``bodies`` is one slot's (5, 6) rows of :meth:`SharedSpace.read_bodies`; ``link_ends`` (2, 2) each
+    link's back and front end along its x axis from its CoM (m).  The base as its circumscribed disc,
+    each link as a capsule, and the whole robot's disc about the CoM as a second bound.
+    """
+    gap = math.hypot(tx - bodies[0, 1], ty - bodies[0, 2]) - base_radius
+    for k in range(2):
+        back, front = link_ends[k, 0], link_ends[k, 1]
+        angle, x, y = bodies[k + 1, 0], bodies[k + 1, 1], bodies[k + 1, 2]
+        c, s = math.cos(angle), math.sin(angle)
+        x0, y0 = x + back * c, y + back * s
+        dx, dy = (front - back) * c, (front - back) * s  # the link's axis, CoM-back to CoM-front
+        along = min(max(((tx - x0) * dx + (ty - y0) * dy) / (dx * dx + dy * dy), 0.0), 1.0)
+        gap = min(gap, math.hypot(tx - x0 - along * dx, ty - y0 - along * dy) - link_radius)
+    disc = math.hypot(tx, ty) - robot_radius
+    return max(gap, disc) - target_radius
+
+
+@njit(cache=True, error_model="numpy")
+def _needed_rows(
+    hold: np.ndarray,
+    present: np.ndarray,
+    bodies: np.ndarray,
+    target_position: np.ndarray,
+    target_speed: np.ndarray,
+    accelerated: np.ndarray,
+    constants: tuple[float, float, float, float, float, float],
+    link_ends: np.ndarray,
+    needed: np.ndarray,
+) -> None:
+    """:meth:`ContactGate.needed` per row: ``hold`` counted down and refreshed in place, ``needed`` filled."""
+    speed, period, base_radius, link_radius, robot_radius, target_radius = constants
+    for j in range(hold.shape[0]):
+        left = hold[j] - 1
+        needed[j] = False
+        if left < 0 or present[j]:
+            closing = (speed + target_speed[j] + GATE_TARGET_SPEED_MARGIN_M_S) * period
+            limit = closing + GATE_CLEARANCE_M + (GATE_HYSTERESIS_M if present[j] else 0.0)
+            gap = gap_bound(
+                bodies[j],
+                target_position[j, 0],
+                target_position[j, 1],
+                link_ends,
+                base_radius,
+                link_radius,
+                robot_radius,
+                target_radius,
+            )
+            if not gap > limit:  # NaN included: when unsure, the shapes go in
+                needed[j], left = True, 0
+            elif accelerated[j]:
+                left = 0
+            else:  # safe for ⌊(gap − clearance) / closing⌋ decisions, this one included
+                free = min(math.floor((gap - GATE_CLEARANCE_M) / closing), GATE_HOLD_MAX_DECISIONS)
+                left = max(free, 1) - 1
+        hold[j] = left

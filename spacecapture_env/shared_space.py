@@ -23,13 +23,21 @@ other, so each one's trajectory is bit-identical to the single env's:
   one origin all overlap: with every shape in, a sub-step cost more than N
   separate spaces.  So a slot's shapes (its robot's and its target's) are in the
   space only while a contact is possible within the coming decision
-  (:func:`spacecapture_env.vector_math.contact_possible`): a shape added while
+  (:class:`spacecapture_env.contact_gate.ContactGate`): a shape added while
   nothing touches it reports the same first contact as one that was always there.
+
+With ``threads`` > 1 the slots are split into that many partitions of contiguous slots, each its
+own pymunk space with the same rules; the partitions' sub-steps run in parallel threads
+(:meth:`SharedSpace.step`: pymunk's C step releases the GIL; the sub-step watch of the learner's
+capture test steps them in turn instead, one sub-step at a time).
 """
 
 from __future__ import annotations
 
 import functools
+import queue
+import threading
+import weakref
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -76,17 +84,21 @@ def _robot_shapes(world: RobotWorld) -> tuple[pymunk.Shape, ...]:
 class SharedSpace:
     """``num_envs`` slots, each holding one world's robot and target in a single pymunk space."""
 
-    def __init__(self, num_envs: int, iterations: int) -> None:
-        self.space = pymunk.Space()
-        self.space.gravity = (0.0, 0.0)
-        self.space.damping = 1.0  # as RobotWorld: no damping in vacuum
-        self.space.iterations = iterations
+    def __init__(self, num_envs: int, iterations: int, threads: int = 1) -> None:
+        # Slots in contiguous blocks, one pymunk space per block; blocks step in parallel threads (see step).
+        self.partitions = max(1, min(threads, num_envs))
+        self.spaces = [pymunk.Space() for _ in range(self.partitions)]
+        for space in self.spaces:
+            space.gravity = (0.0, 0.0)
+            space.damping = 1.0  # as RobotWorld: no damping in vacuum
+            space.iterations = iterations
+        self._partition_of = [slot * self.partitions // num_envs for slot in range(num_envs)]
         self.worlds: list[RobotWorld | None] = [None] * num_envs
         self._shapes: list[tuple[pymunk.Shape, ...]] = [()] * num_envs
         self.shapes_in = np.zeros(num_envs, dtype=bool)
         self.collided = np.zeros(num_envs, dtype=bool)  # slot i's robot began touching its target (this step)
         self._rows = np.zeros((num_envs, BODIES_PER_SLOT), dtype=np.intp)
-        self._buffer = pymunk.batch.Buffer()
+        self._buffers = [pymunk.batch.Buffer() for _ in self.spaces]
         self._motor_ptrs: list[tuple[object, ...]] = [()] * num_envs
         self._target_ptrs: list[object] = [None] * num_envs
         # The motor rates last written (NaN: none yet).  A rate changes only near a joint stop, so a row
@@ -94,8 +106,29 @@ class SharedSpace:
         self._rates = np.full((num_envs, MOTOR_VALUES // 2), np.nan)
         for slot in range(num_envs):
             robot_type, target_type = self.collision_types(slot)
-            self.space.on_collision(robot_type, target_type, begin=functools.partial(self._robot_hits_target, slot))
-        self._fast = None if _cp is None else (_cp.cpSpaceStep, self.space._space)
+            self._space_of(slot).on_collision(
+                robot_type, target_type, begin=functools.partial(self._robot_hits_target, slot)
+            )
+        self._workers = [_PartitionWorker() for _ in range(self.partitions - 1)]
+        # A space dropped without close() still ends its threads (they hold no reference to it).
+        self._finalizer = weakref.finalize(self, _PartitionWorker.release_all, list(self._workers))
+
+    @property
+    def space(self) -> pymunk.Space:
+        """The pymunk space of a single partition (``threads=1``)."""
+        if self.partitions != 1:
+            raise AttributeError("a SharedSpace of several partitions has one space per partition: use .spaces")
+        return self.spaces[0]
+
+    def _space_of(self, slot: int) -> pymunk.Space:
+        return self.spaces[self._partition_of[slot]]
+
+    def close(self) -> None:
+        """Stop the partitions' threads (a closed space is not stepped again)."""
+        for worker in self._workers:
+            worker.stop()
+        self._workers = []
+        self._finalizer.detach()
 
     @staticmethod
     def collision_types(slot: int) -> tuple[int, int]:
@@ -122,7 +155,7 @@ class SharedSpace:
                 shape.collision_type = robot_type
         bodies, constraints = _world_bodies(world), _world_constraints(world)
         world.space.remove(*shapes, *constraints, *bodies)
-        self.space.add(*bodies, *constraints)  # appended: every other robot keeps its constraint order
+        self._space_of(slot).add(*bodies, *constraints)  # appended: every other robot keeps its constraint order
         self.worlds[slot] = world
         self._shapes[slot] = shapes
         self.shapes_in[slot] = False
@@ -137,17 +170,18 @@ class SharedSpace:
 
         The others' constraints are put back in their build order once, however many robots leave.
         """
-        left = False
+        left: set[int] = set()
         for slot in slots:
             world = self.worlds[slot]
             if world is None:
                 continue
             self.set_shapes(slot, False)
-            self.space.remove(*_world_constraints(world), *_world_bodies(world))
+            self._space_of(slot).remove(*_world_constraints(world), *_world_bodies(world))
             self.worlds[slot] = None
-            left = True
+            left.add(self._partition_of[slot])
+        for partition in left:
+            self._reorder_constraints(partition)
         if left:
-            self._reorder_constraints()
             self._index_bodies()
 
     def set_shapes(self, slot: int, present: bool) -> None:
@@ -155,23 +189,33 @@ class SharedSpace:
         if bool(self.shapes_in[slot]) == present or self.worlds[slot] is None:
             return
         if present:
-            self.space.add(*self._shapes[slot])
+            self._space_of(slot).add(*self._shapes[slot])
         else:
-            self.space.remove(*self._shapes[slot])
+            self._space_of(slot).remove(*self._shapes[slot])
         self.shapes_in[slot] = present
 
-    def _reorder_constraints(self) -> None:
-        constraints = [c for world in self.worlds if world is not None for c in _world_constraints(world)]
+    def _reorder_constraints(self, partition: int) -> None:
+        constraints = [
+            c
+            for slot, world in enumerate(self.worlds)
+            if world is not None and self._partition_of[slot] == partition
+            for c in _world_constraints(world)
+        ]
         if constraints:
-            self.space.remove(*constraints)
-            self.space.add(*constraints)
+            self.spaces[partition].remove(*constraints)
+            self.spaces[partition].add(*constraints)
 
     def _index_bodies(self) -> None:
-        """Rows of every slot's bodies in pymunk.batch's body order (which any add or remove may change)."""
-        buffer = pymunk.batch.Buffer()
-        pymunk.batch.get_space_bodies(self.space, pymunk.batch.BodyFields.BODY_ID, buffer)
-        ids = np.frombuffer(buffer.int_buf(), dtype=np.uintp)
-        row_of = {int(body_id): row for row, body_id in enumerate(ids.tolist())}
+        """Rows of every slot's bodies in the partitions' pymunk.batch body order, one table after another.
+
+        (Any add or remove may change that order.)
+        """
+        ids: list[int] = []
+        for space in self.spaces:
+            buffer = pymunk.batch.Buffer()
+            pymunk.batch.get_space_bodies(space, pymunk.batch.BodyFields.BODY_ID, buffer)
+            ids.extend(np.frombuffer(buffer.int_buf(), dtype=np.uintp).tolist())
+        row_of = {int(body_id): row for row, body_id in enumerate(ids)}
         for slot, world in enumerate(self.worlds):
             # An empty slot (a parked env) reads row 0: meaningless, but in range of the smaller table.
             self._rows[slot] = [row_of[body.id] for body in _world_bodies(world)] if world is not None else 0
@@ -180,11 +224,14 @@ class SharedSpace:
     def read_bodies(self) -> np.ndarray:
         """(num_envs, 5, 6) array: per slot base, link 1, link 2, wheel, target × (angle, x, y, vx, vy, ω), SI.
 
-        One C call for all bodies; rows of empty slots are meaningless.
+        One C call per partition for all its bodies; rows of empty slots are meaningless.
         """
-        self._buffer.clear()
-        pymunk.batch.get_space_bodies(self.space, BODY_FIELDS, self._buffer)
-        table = np.frombuffer(self._buffer.float_buf(), dtype=np.float64).reshape(-1, BODY_ROW)
+        tables = []
+        for space, buffer in zip(self.spaces, self._buffers, strict=True):
+            buffer.clear()
+            pymunk.batch.get_space_bodies(space, BODY_FIELDS, buffer)
+            tables.append(np.frombuffer(buffer.float_buf(), dtype=np.float64).reshape(-1, BODY_ROW))
+        table = tables[0] if len(tables) == 1 else np.concatenate(tables)
         if not len(table):  # every slot empty
             return np.zeros((*self._rows.shape, BODY_ROW))
         return table[self._rows]
@@ -231,25 +278,75 @@ class SharedSpace:
         """``substeps`` physics sub-steps of ``h`` s for every robot at once.
 
         With ``watch``, it is called after each sub-step with the sub-steps done; once it
-        returns True (nothing left to watch) the remaining sub-steps run without it.
+        returns True (nothing left to watch) the remaining sub-steps run without it, each
+        partition's in its own thread (pymunk's C step releases the GIL).
         """
-        space = self.space
-        if self._fast is None:  # pragma: no cover
+        if _cp is None:  # pragma: no cover - other pymunk builds: the public API, one partition after another
             for k in range(substeps):
-                space.step(h)
+                for space in self.spaces:
+                    space.step(h)
                 if watch is not None and watch(k + 1):
                     watch = None
             return
-        cp_step, cp_space = self._fast
-        space._locked = True  # as RobotWorld.step: nothing is added or removed during a step
+        for space in self.spaces:
+            space._locked = True  # as RobotWorld.step: nothing is added or removed during a step
         try:
             k = 0
             while watch is not None and k < substeps:
-                cp_step(cp_space, h)
+                for space in self.spaces:
+                    _cp.cpSpaceStep(space._space, h)
                 k += 1
                 if watch(k):
                     watch = None
-            for _ in range(substeps - k):
-                cp_step(cp_space, h)
+            if k < substeps:
+                for worker, space in zip(self._workers, self.spaces[1:], strict=True):
+                    worker.start(space._space, substeps - k, h)
+                _substeps(self.spaces[0]._space, substeps - k, h)
+                for worker in self._workers:
+                    worker.wait()
         finally:
-            space._locked = False
+            for space in self.spaces:
+                space._locked = False
+
+
+def _substeps(cp_space: object, count: int, h: float) -> None:
+    """``count`` C sub-steps of ``h`` s of one pymunk space, without pymunk's Python bookkeeping."""
+    step = _cp.cpSpaceStep
+    for _ in range(count):
+        step(cp_space, h)
+
+
+class _PartitionWorker:
+    """A thread that steps one partition's space when asked (a persistent thread: starting one costs more)."""
+
+    def __init__(self) -> None:
+        self._jobs: queue.SimpleQueue = queue.SimpleQueue()
+        self._done: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._serve, name="spacecapture-physics", daemon=True)
+        self._thread.start()
+
+    def _serve(self) -> None:
+        while (job := self._jobs.get()) is not None:
+            try:
+                _substeps(*job)
+                self._done.put(None)
+            except BaseException as exc:  # handed to the stepping thread, which raises it
+                self._done.put(exc)
+
+    def start(self, cp_space: object, count: int, h: float) -> None:
+        self._jobs.put((cp_space, count, h))
+
+    def wait(self) -> None:
+        error = self._done.get()
+        if error is not None:
+            raise error
+
+    def stop(self) -> None:
+        self._jobs.put(None)
+        self._thread.join()
+
+    @staticmethod
+    def release_all(workers: list[_PartitionWorker]) -> None:
+        """Ask ``workers``' threads to end, without waiting (for a space garbage-collected unclosed)."""
+        for worker in workers:
+            worker._jobs.put(None)

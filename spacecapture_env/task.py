@@ -27,6 +27,7 @@ from .config import spec, validate_fields
 
 JOINT_LIMIT_BAND_DEG = 1.0  # a joint this close to a limit counts as touching it
 WHEEL_SATURATION_ONSET = 0.9  # fraction of momentum capacity where the penalty starts
+WHEEL_SATURATION_BAND = 0.1  # the penalty grows to its full rate over the last 10 % of the capacity
 REWARD_MODES = ("dense", "sparse")
 TERMINATION_REASONS = (None, "captured", "collision")
 
@@ -53,6 +54,11 @@ class StepOutcome:
     terms: dict[str, float]
     terminated: bool
     reason: str | None
+
+
+# The dense reward's terms, one per weight and in its field order: the order they are summed in,
+# and the info's ``reward_<term>`` keys.
+REWARD_TERMS = tuple(field.name for field in dataclasses.fields(RewardWeights))
 
 
 class CaptureTask:
@@ -100,6 +106,7 @@ class CaptureTask:
         w, dt = self.w, self.dt
         captured = (not collided) and self.is_captured(distance, relative_speed)
         frac = abs(wheel_momentum) / self.wheel_momentum_max
+        saturation_band = WHEEL_SATURATION_BAND
         at_limit = sum(
             1 for i in range(2) if joint_angles[i] <= self._limit_lo[i] or joint_angles[i] >= self._limit_hi[i]
         )
@@ -107,7 +114,7 @@ class CaptureTask:
             "progress": w.progress * (previous_distance - distance),
             "capture": w.capture if captured else 0.0,
             "attitude_disturbance": -w.attitude_disturbance * abs(base_rate) * dt,
-            "wheel_saturation": -w.wheel_saturation * dt * max(0.0, (frac - WHEEL_SATURATION_ONSET) / 0.1),
+            "wheel_saturation": -w.wheel_saturation * dt * max(0.0, (frac - WHEEL_SATURATION_ONSET) / saturation_band),
             "joint_limit": -w.joint_limit * dt * at_limit,
             "control_effort": -w.control_effort * dt * action_sq_norm / 3.0,
             "collision": -w.collision if collided else 0.0,

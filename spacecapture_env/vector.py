@@ -21,6 +21,13 @@ layout, a dict of arrays with ``_key`` masks.  The time limit is the envs' own
 ``time_limit_s``; an explicit ``max_episode_steps`` adds ``TimeLimit``'s
 truncation, as it does for ``gym.make``.
 
+``physics_threads=T`` (default 1; a keyword of ``gym.make_vec`` with this mode, not of ``gym.make``)
+splits the robots into T pymunk spaces of contiguous envs and steps them in T threads: pymunk's C
+step releases the GIL, so on a machine with a free core the physics costs about 1/T as much wall
+time (README, "Native vector env").  A robot's trajectory does not depend on its space's other
+robots, so T changes nothing but the speed (tested).  Use 1 where every core is busy already
+(``spacecapture benchmark --jobs 2``, two trainings).
+
 Resets (per env, as the single env: a fresh world each episode), the
 ``estimate``/``goal`` observations' filters and ``render`` run per env; the
 rest of a step is batched.  ``render_mode="human"`` is refused (one window per
@@ -37,7 +44,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space, create_empty_array
 
-from .arguments import check_seed
+from .arguments import check_max_episode_steps, check_num_envs, check_physics_threads, check_seed
 from .config import InputTypeError, short_repr
 from .contact_gate import ContactGate
 from .decision import SUBSTEP_GATE_SPEED_M_S, substep_event
@@ -49,6 +56,7 @@ from .vector_math import (
     SENSED_SIZE,
     TIME_LIMIT_ROUND_OFF_S,
     RobotConstants,
+    TaskConstants,
     evaluate,
     hypot,
     motor_values,
@@ -66,29 +74,15 @@ ACTION_DIM = 3
 NOISE_DRAWS = 9  # standard normals per observation (Sensors.observe)
 
 
-def check_num_envs(num_envs: object) -> int:
-    """``num_envs`` as an int ≥ 1, else ``TypeError``/``ValueError`` naming the field and its range."""
-    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-        raise InputTypeError(f"num_envs must be an int in [1, inf), got {short_repr(num_envs)}")
-    if int(num_envs) < 1:
-        raise ValueError(f"num_envs={int(num_envs)} is outside the allowed range [1, inf)")
-    return int(num_envs)
-
-
-def _check_max_episode_steps(value: object) -> int | None:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < 1:
-        raise ValueError(f"max_episode_steps must be None or an int in [1, inf), got {short_repr(value)}")
-    return int(value)
-
-
 class SpaceCaptureVectorEnv(VectorEnv):
     """``num_envs`` SpaceCapture envs with the same keyword arguments, stepped together (module docstring)."""
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None, **env_kwargs: Any) -> None:
+    def __init__(
+        self, num_envs: int = 1, max_episode_steps: int | None = None, physics_threads: int = 1, **env_kwargs: Any
+    ) -> None:
         self.num_envs = check_num_envs(num_envs)
-        self._max_steps = _check_max_episode_steps(max_episode_steps)
+        self._max_steps = check_max_episode_steps(max_episode_steps)
+        threads = check_physics_threads(physics_threads)
         if env_kwargs.get("render_mode") == "human":
             raise ValueError(
                 "render_mode='human' is not offered by the native vector env (allowed: None, 'rgb_array'); "
@@ -111,8 +105,9 @@ class SpaceCaptureVectorEnv(VectorEnv):
         self._h = self._period / self._substeps
         self._time_limit = first.time_limit_s
         self._k = RobotConstants(first)
+        self._task_k = TaskConstants(first.task)
         self._gate = ContactGate(first.robot_params, first.limits, first.target_radius, self._period, self.num_envs)
-        self._space = SharedSpace(self.num_envs, SOLVER_ITERATIONS)
+        self._space = SharedSpace(self.num_envs, SOLVER_ITERATIONS, threads)
         n = self.num_envs
         self._bodies = np.zeros((n, BODIES_PER_SLOT, BODY_ROW))
         self._sensed = np.zeros((n, SENSED_SIZE))
@@ -223,6 +218,7 @@ class SpaceCaptureVectorEnv(VectorEnv):
         return tuple(env.render() for env in self.envs)
 
     def close_extras(self, **kwargs: Any) -> None:
+        self._space.close()
         for env in self.envs:
             env.close()
 
@@ -379,17 +375,25 @@ class SpaceCaptureVectorEnv(VectorEnv):
                     t[j] = (steps[j] - 1) * period + elapsed
                     tp[j], tv[j] = position, chord[j]
         self._t[sel] = t
-        self._check_guard(live, sensed, t)
         gaps = hypot(np.concatenate((tp - sensed[:, 7:9], tv - sensed[:, 9:11])))  # decision.gap, both at once
         distance, rel_speed = gaps[: live.size], gaps[live.size :]
-        task = self.envs[0].task
         tests = self._tasks if live.size == self.num_envs else [self._tasks[i] for i in live.tolist()]
         tol = np.array([test.capture_tolerance for test in tests])  # per env: set_capture_test may move one alone
         speed_max = np.array([test.capture_speed_max for test in tests])
-        sq = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1] + a[:, 2] * a[:, 2]
-        reward, terms, captured, collided = evaluate(
-            task, self._distance[sel], distance, rel_speed, sensed, sq, collided, tol, speed_max
+        reward, terms, captured, suspect = evaluate(
+            self._task_k,
+            self._distance[sel],
+            distance,
+            rel_speed,
+            sensed,
+            a,
+            collided,
+            tol,
+            speed_max,
+            self._guard_limits,
         )
+        for j in np.flatnonzero(suspect).tolist():  # PhysicsGuard.check, exactly, on rows near or past a bound
+            self.envs[int(live[j])]._guard.check(tuple(sensed[j].tolist()), float(t[j]))
         self._distance[sel] = distance
         terminated = captured | collided
         truncated = ~terminated & (t >= self._time_limit - TIME_LIMIT_ROUND_OFF_S)
@@ -420,13 +424,6 @@ class SpaceCaptureVectorEnv(VectorEnv):
                     reward[j] = env._goal_reward(obs["achieved_goal"], obs["desired_goal"], None)
                 self._set_obs(i, obs)
         return reward, terminated, truncated, infos
-
-    def _check_guard(self, live: np.ndarray, sensed: np.ndarray, t: np.ndarray) -> None:
-        """The single env's ``PhysicsGuard.check``, run exactly on every row near or past a bound."""
-        # |x| < bound is False for NaN and ±inf too (the unbounded entries' bound is inf): one test for all.
-        suspect = ~(np.abs(sensed) < self._guard_limits).all(axis=1)
-        for j in np.flatnonzero(suspect).tolist():
-            self.envs[int(live[j])]._guard.check(tuple(sensed[j].tolist()), float(t[j]))
 
     # --- bookkeeping ------------------------------------------------------------------
     def _load(self, i: int) -> None:
@@ -494,4 +491,4 @@ def make_vector_env(num_envs: int = 1, **kwargs: Any) -> SpaceCaptureVectorEnv:
     return SpaceCaptureVectorEnv(num_envs=num_envs, **kwargs)
 
 
-__all__ = ["SpaceCaptureVectorEnv", "check_num_envs", "make_vector_env"]
+__all__ = ["SpaceCaptureVectorEnv", "make_vector_env"]

@@ -1,13 +1,11 @@
 """The single env's per-step arithmetic over N envs at once, operation for operation.
 
-Each function here is the numpy form of a scalar function of the single env,
-named beside it, with the same operations in the same order, so every float is
-bit-identical (``tests/test_vector_env.py`` compares whole trajectories):
-numpy's float64 ``+ − × ÷``, ``abs``, ``cos`` and ``sin`` give the same bits
-as Python's here, but ``np.hypot`` and Python's ``min``/``max`` on signed zeros
-do not, so the distances use ``math.hypot`` and the clips :func:`py_min` /
-:func:`py_max`.  Random draws stay per env, from each env's own generator, in
-the single env's order.
+Each function here is the batched form of a scalar function of the single env, named beside it,
+with the same operations in the same order, so every float is bit-identical
+(``tests/test_vector_env.py`` compares whole trajectories).  The arithmetic runs in compiled loops
+(:mod:`.vector_kernels`, which says why each operation gives the single env's bits); the distances
+use ``math.hypot`` itself (:func:`hypot`).  Random draws stay per env, from each env's own
+generator, in the single env's order.
 """
 
 from __future__ import annotations
@@ -18,35 +16,23 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import vector_kernels as kernels
 from .sensors import OBSERVATION_SIZE
-from .task import WHEEL_SATURATION_ONSET
+from .task import REWARD_TERMS, WHEEL_SATURATION_BAND, WHEEL_SATURATION_ONSET
 from .world import SOFT_STOP_PERIODS
 
 if TYPE_CHECKING:
     from .env import SpaceCaptureEnv
 
-ANGLE_COLUMNS = [0, 2, 3]  # θ0, θ1, θ2 in a sensed row
-COS_ENTRIES, SIN_ENTRIES = [0, 3, 5], [1, 4, 6]  # their cos and sin in the observation
 SENSED_SIZE = 14  # RobotWorld.sense(): θ0, ω0, θ1, θ2, θ̇1, θ̇2, h_w, p_e (2), v_e (2), L, P (2)
-WHEEL_SATURATION_BAND = 0.1  # task.py's (frac − onset) / 0.1: the last 10 % of the wheel's capacity
 TIME_LIMIT_ROUND_OFF_S = 1e-9  # env.py's t ≥ time_limit_s − 1e-9
 ACCEL_FREE_TURN_RATE = 1e-12  # target.py: |turn rate| below this is a straight line (rad/s)
-# Python 3.12 made sum() of floats compensated; before it, a left-to-right sum, which numpy repeats.
+# Python 3.12 made sum() of floats compensated; before it, a left-to-right sum, which the kernels repeat.
 SUM_IS_SEQUENTIAL = sys.version_info < (3, 12)
 
 
-def py_min(a: Any, b: Any) -> np.ndarray:
-    """Python's ``min(a, b)`` elementwise: ``a`` unless ``b < a`` (so signed zeros come out as Python's)."""
-    return np.where(b < a, b, a)
-
-
-def py_max(a: Any, b: Any) -> np.ndarray:
-    """Python's ``max(a, b)`` elementwise: ``a`` unless ``b > a``."""
-    return np.where(b > a, b, a)
-
-
 def hypot(xy: np.ndarray) -> np.ndarray:
-    """``math.hypot`` of each row's two entries (``np.hypot`` differs from it in the last bit)."""
+    """``math.hypot`` of each row's two entries (``np.hypot`` and libm's ``hypot`` differ from it in the last bit)."""
     h = math.hypot
     return np.array([h(a, b) for a, b in xy.tolist()])
 
@@ -59,8 +45,6 @@ class RobotConstants:
         masses = [m for _, m, _ in world._mass_table]
         moments = [i for _, _, i in world._mass_table]
         self.masses, self.moments = masses, moments  # base, link 1, link 2, wheel
-        self.mass_column, self.mass_row = np.array(masses)[:, None], np.array(masses)
-        self.moment_row = np.array(moments)
         self.total_mass = world._total_mass
         self.ee_offset = world._ee_offset
         self.rotor_inertia = world._rotor_inertia
@@ -75,40 +59,13 @@ class RobotConstants:
             np.array(self.joint_torque_max),
         )
         self.stop_lo_array, self.stop_hi_array = np.array(self.stop_lo), np.array(self.stop_hi)
+        self.mass_array, self.moment_array = np.array(masses, dtype=float), np.array(moments, dtype=float)
 
 
 def sense(bodies: np.ndarray, k: RobotConstants) -> np.ndarray:
-    """:meth:`RobotWorld.sense` of every row of ``bodies`` (:meth:`SharedSpace.read_bodies`): (N, 14).
-
-    The four bodies (and x, y, vx, vy) go through each operation together; every sum keeps
-    ``sense``'s left-to-right order over base, link 1, link 2, wheel.
-    """
-    r = bodies[:, :4]  # base, link 1, link 2, wheel × (angle, x, y, vx, vy, ω)
-    mr = r[:, :, 1:5] * k.mass_column  # m·(x, y, vx, vy)
-    s = mr[:, 0] + mr[:, 1] + mr[:, 2] + mr[:, 3]  # (mx, my, P_x, P_y)
-    moment = k.mass_row * (r[:, :, 1] * r[:, :, 4] - r[:, :, 2] * r[:, :, 3])  # m·(x·vy − y·vx)
-    spin = k.moment_row * r[:, :, 5]
-    cross = moment[:, 0] + moment[:, 1] + moment[:, 2] + moment[:, 3]
-    ang_mom = (
-        cross
-        - (s[:, 0] * s[:, 3] - s[:, 1] * s[:, 2]) / k.total_mass
-        + spin[:, 0]
-        + spin[:, 1]
-        + spin[:, 2]
-        + spin[:, 3]
-    )
-    aw = r[:, :, ::5]  # (angle, ω) of each body
+    """:meth:`RobotWorld.sense` of every row of ``bodies`` (:meth:`SharedSpace.read_bodies`): (N, 14)."""
     out = np.empty((len(bodies), SENSED_SIZE))
-    out[:, 0:2] = aw[:, 0]
-    out[:, 2:6] = (aw[:, 1:3] - aw[:, 0:2]).transpose(0, 2, 1).reshape(-1, 4)  # θ1, θ2, θ̇1, θ̇2
-    out[:, 6] = k.rotor_inertia * (aw[:, 3, 1] - aw[:, 0, 1])
-    link2, d = r[:, 2], k.ee_offset
-    c2, s2 = np.cos(link2[:, 0]), np.sin(link2[:, 0])
-    w2d = link2[:, 5] * d
-    out[:, 7], out[:, 8] = link2[:, 1] + d * c2, link2[:, 2] + d * s2
-    out[:, 9], out[:, 10] = link2[:, 3] - w2d * s2, link2[:, 4] + w2d * c2
-    out[:, 11] = ang_mom
-    out[:, 12:14] = s[:, 2:4]
+    kernels.sense_rows(bodies, k.mass_array, k.moment_array, k.total_mass, k.rotor_inertia, k.ee_offset, out)
     return out
 
 
@@ -120,28 +77,24 @@ def motor_values(
     ``angles`` (N, 3): base, link 1, link 2 body angles (rad); ``tracking`` (N, 3) bool and
     ``commands`` (N, 3): each motor's stored command (wheel, joint 1, joint 2; N·m or rad/s).
     Row layout: per motor (wheel, joint 1, joint 2) the up motor's max force and rate, then the
-    down motor's.  The two joints go through each operation together.
+    down motor's.
     """
-    n = len(angles)
-    out = np.empty((n, 3, 4))
-    theta = angles[:, 1:3] - angles[:, 0:2]  # θ1, θ2
     gain = np.array([1.0 / max(SOFT_STOP_PERIODS * duration, brake) for brake in k.brake_times])
-    rate_max, torque_max = k.joint_rate_max_array, k.joint_torque_max_array
-    lower = py_max(py_min((k.stop_lo_array - theta) * gain, 0.0), -rate_max)
-    upper = py_min(py_max((k.stop_hi_array - theta) * gain, 0.0), rate_max)
-    tau, track = commands[:, 1:3], tracking[:, 1:3]
-    if track.any():
-        out[:, 1:, 0] = np.where(track, torque_max, 0.5 * (torque_max + tau))
-        out[:, 1:, 1] = np.where(track, -py_min(py_max(tau, lower), upper), -upper)
-        out[:, 1:, 2] = np.where(track, 0.0, 0.5 * (torque_max - tau))
-    else:
-        out[:, 1:, 0], out[:, 1:, 1], out[:, 1:, 2] = 0.5 * (torque_max + tau), -upper, 0.5 * (torque_max - tau)
-    out[:, 1:, 3] = -lower
-    # The wheel: never tracking, its bounds its full band (GovernedMotor.apply(−ω_max, ω_max)).
-    wheel_tau, wheel_max, wheel_rate = commands[:, 0], k.wheel_torque_max, k.wheel_rate_max
-    out[:, 0, 0], out[:, 0, 1] = 0.5 * (wheel_max + wheel_tau), -wheel_rate
-    out[:, 0, 2], out[:, 0, 3] = 0.5 * (wheel_max - wheel_tau), wheel_rate
-    return out.reshape(n, 12)
+    out = np.empty((len(angles), 12))
+    kernels.motor_rows(
+        angles,
+        tracking,
+        commands,
+        gain,
+        k.stop_lo_array,
+        k.stop_hi_array,
+        k.joint_rate_max_array,
+        k.joint_torque_max_array,
+        k.wheel_torque_max,
+        k.wheel_rate_max,
+        out,
+    )
+    return out
 
 
 def step_targets(
@@ -180,71 +133,73 @@ def step_targets(
     return np.stack((position[:, 0] + dx, position[:, 1] + dy), axis=1), np.stack((nvx, nvy), axis=1)
 
 
-def rewards(terms: dict[str, np.ndarray], captured: np.ndarray, sparse: bool) -> np.ndarray:
-    """``CaptureTask.evaluate``'s reward from its terms (a left-to-right sum, as Python's ``sum``)."""
-    if sparse:
-        return np.where(captured, 1.0, 0.0)
-    if not SUM_IS_SEQUENTIAL:  # pragma: no cover - Python ≥ 3.12 sums floats with compensation
-        return np.array([sum(row) for row in zip(*(v.tolist() for v in terms.values()), strict=True)])
-    total = np.zeros(len(captured))
-    for value in terms.values():
-        total = total + value
-    return total
+class TaskConstants:
+    """The reward settings all envs share, read once from one env's :class:`~spacecapture_env.task.CaptureTask`."""
+
+    def __init__(self, task: Any) -> None:
+        self.weights = np.array([getattr(task.w, name) for name in REWARD_TERMS], dtype=float)
+        self.dt, self.sparse, self.wheel_momentum_max = task.dt, task.sparse, task.wheel_momentum_max
+        self.limit_lo, self.limit_hi = np.array(task._limit_lo, dtype=float), np.array(task._limit_hi, dtype=float)
 
 
 def evaluate(
-    task: Any,
+    task: TaskConstants,
     previous_distance: np.ndarray,
     distance: np.ndarray,
     relative_speed: np.ndarray,
     sensed: np.ndarray,
-    action_sq_norm: np.ndarray,
+    actions: np.ndarray,
     collided: np.ndarray,
     capture_tolerance: np.ndarray,
     capture_speed_max: np.ndarray,
+    guard_limits: np.ndarray,
 ) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray, np.ndarray]:
-    """``CaptureTask.evaluate`` for N envs: (reward, terms, captured, collided).
+    """``CaptureTask.evaluate`` for N envs: (reward, terms, captured, suspect).
 
-    ``task`` gives the settings all envs share (weights, limits, period); the capture test is per
-    env (m, m/s), since ``set_capture_test`` may move one env's and not another's.
+    The capture test is per env (m, m/s), since ``set_capture_test`` may move one env's and not
+    another's.  ``suspect``: the rows with a sensed entry not within ``guard_limits``, for the
+    physics guard's exact check.
     """
-    w, dt = task.w, task.dt
-    captured = ~collided & (distance <= capture_tolerance) & (relative_speed <= capture_speed_max)
-    frac = np.abs(sensed[:, 6]) / task.wheel_momentum_max
-    joints = sensed[:, 2:4]
-    at_limit = ((joints <= np.array(task._limit_lo)) | (joints >= np.array(task._limit_hi))).sum(axis=1)
-    terms = {
-        "progress": w.progress * (previous_distance - distance),
-        "capture": np.where(captured, w.capture, 0.0),
-        "attitude_disturbance": -w.attitude_disturbance * np.abs(sensed[:, 1]) * dt,
-        "wheel_saturation": -w.wheel_saturation
-        * dt
-        * py_max(0.0, (frac - WHEEL_SATURATION_ONSET) / WHEEL_SATURATION_BAND),
-        "joint_limit": -w.joint_limit * dt * at_limit,
-        "control_effort": -w.control_effort * dt * action_sq_norm / 3.0,
-        "collision": np.where(collided, -w.collision, 0.0),
-    }
-    return rewards(terms, captured, task.sparse), terms, captured, collided
+    n = len(distance)
+    terms = np.empty((len(REWARD_TERMS), n))
+    captured, suspect = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+    kernels.outcome_rows(
+        previous_distance,
+        distance,
+        relative_speed,
+        sensed,
+        actions,
+        collided,
+        capture_tolerance,
+        capture_speed_max,
+        task.weights,
+        task.dt,
+        task.wheel_momentum_max,
+        WHEEL_SATURATION_ONSET,
+        WHEEL_SATURATION_BAND,
+        task.limit_lo,
+        task.limit_hi,
+        guard_limits,
+        terms,
+        captured,
+        suspect,
+    )
+    if task.sparse:
+        reward = np.where(captured, 1.0, 0.0)
+    elif SUM_IS_SEQUENTIAL:
+        reward = np.empty(n)
+        kernels.sequential_sum(terms, reward)
+    else:  # pragma: no cover - Python ≥ 3.12 sums floats with compensation
+        reward = np.array([sum(column) for column in terms.T.tolist()])
+    return reward, dict(zip(REWARD_TERMS, terms, strict=True)), captured, suspect
 
 
 def observe(
     sensed: np.ndarray, target_position: np.ndarray, noise: np.ndarray, scale: np.ndarray, wheel_momentum_max: float
 ) -> np.ndarray:
     """:meth:`Sensors.observe` of N envs, ``noise`` (N, 9) the standard normals each env's generator drew."""
-    n = noise * scale
-    measured = sensed[:, ANGLE_COLUMNS] + n[:, :3]  # θ0, θ1, θ2 with the encoder noise
-    cos_m, sin_m = np.cos(measured), np.sin(measured)
-    th0, th1, th2 = sensed[:, 0], sensed[:, 2], sensed[:, 3]
-    d = target_position - sensed[:, 7:9]
-    dx, dy = d[:, 0], d[:, 1]
-    hand = th0 + th1 + th2
-    c, s = np.cos(hand), np.sin(hand)
-    out = np.empty((len(sensed), OBSERVATION_SIZE), dtype=np.float32)  # each float64 rounded once, as np.array
-    out[:, COS_ENTRIES], out[:, SIN_ENTRIES] = cos_m, sin_m
-    out[:, 2] = sensed[:, 1] + n[:, 3]
-    out[:, 7:9] = sensed[:, 4:6] + n[:, 4:6]
-    out[:, 9] = (sensed[:, 6] + n[:, 8]) / wheel_momentum_max
-    out[:, 10], out[:, 11] = c * dx + s * dy + n[:, 6], -s * dx + c * dy + n[:, 7]
+    out = np.empty((len(sensed), OBSERVATION_SIZE), dtype=np.float32)
+    kernels.observe_rows(sensed, target_position, noise, scale, wheel_momentum_max, out)
     return out
 
 

@@ -15,6 +15,12 @@ def test_env_bench_reports_both_envs_and_their_ratio(tmp_path):
     # Rates are printed rounded to whole steps/s, the ratio to 3 decimals: compare to that precision.
     assert abs(result["ratio_to_acrobot"] - result["steps_per_s"] / result["acrobot_v1_steps_per_s"]) < 2e-3
     assert json.loads(out.read_text())["env"] == "SpaceCapture-Paper-v1"
+    for n in (8, 16):  # the native env at both physics-thread counts, beside sync and Acrobot-v1
+        assert result[f"native_vector_{n}_env_steps_per_s"] > 0
+        assert result[f"native_vector_{n}_threads_2_env_steps_per_s"] > 0
+        assert result[f"native_{n}_threads_2_over_sync"] > 0
+    with pytest.raises(SystemExit):
+        bench.main(["--steps", "200", "--physics-threads", "0"])
 
 
 def test_policy_bench_times_every_call():

@@ -27,8 +27,10 @@ PAPER, PAPER_LEARN = "SpaceCapture-Paper-v1", "SpaceCapture-Paper-Learn-v1"
 SHORT = {"time_limit_s": 2.0}  # 40 decisions at 20 Hz, 10 at the learner's 5 Hz
 
 
-def make_pair(env_id, num_envs, **kwargs):
-    native = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+def make_pair(env_id, num_envs, physics_threads=1, **kwargs):
+    native = gym.make_vec(
+        env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", physics_threads=physics_threads, **kwargs
+    )
     sync = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync", **kwargs)
     return native, sync
 
@@ -65,9 +67,11 @@ def assert_same_run(native, sync, actions, seed, options=None):
     return ends
 
 
+@pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize(("env_id", "steps"), [(PAPER, 300), (PAPER_LEARN, 40)])
-def test_same_trajectories_as_single_envs_through_autoresets(env_id, steps):
-    native, sync = make_pair(env_id, 3, **SHORT)
+def test_same_trajectories_as_single_envs_through_autoresets(env_id, steps, threads):
+    """With ``physics_threads=2`` envs 0–1 share a pymunk space and env 2 has its own, stepped in parallel."""
+    native, sync = make_pair(env_id, 3, physics_threads=threads, **SHORT)
     actions = np.random.default_rng(1).uniform(-1.2, 1.2, size=(steps, 3, 3)).astype(np.float32)
     ends = assert_same_run(native, sync, actions, seed=5)
     assert (ends >= 2).all()  # every env finished episodes and was autoreset (NEXT_STEP) in between
@@ -137,10 +141,14 @@ def test_same_trajectory_as_a_single_env_for_its_seed():
         assert info["angular_momentum"][2] == single_info["angular_momentum"]
 
 
+@pytest.mark.parametrize("threads", [1, 2])
 @pytest.mark.parametrize("env_id", [PAPER, PAPER_LEARN])
 @pytest.mark.parametrize("event", ["capture", "collision", "approach"])
-def test_capture_and_collision_events_match(env_id, event, vm, paper_scenario):
-    """Captures and collisions (at decisions, or inside one in the learner's sub-step test) end the same."""
+def test_capture_and_collision_events_match(env_id, event, threads, vm, paper_scenario):
+    """Captures and collisions (at decisions, or inside one in the learner's sub-step test) end the same.
+
+    With two physics threads each env has its own space, stepped in its own thread (collision callbacks there).
+    """
     th0 = math.radians(paper_scenario["base_attitude_deg"])
     ee = vm.end_effector(th0, [math.radians(v) for v in paper_scenario["joint_angles_deg"]])
     targets = {
@@ -149,7 +157,7 @@ def test_capture_and_collision_events_match(env_id, event, vm, paper_scenario):
         "approach": {"start": [ee[0] + 0.02, ee[1]], "velocity": [-0.015, 0.0]},  # reaches 10 mm at 0.67 s
     }
     paper_scenario["target"] = {"kind": "line", **targets[event]}
-    native, sync = make_pair(env_id, 2, time_limit_s=5.0)
+    native, sync = make_pair(env_id, 2, physics_threads=threads, time_limit_s=5.0)
     actions = np.zeros((20, 2, 3), dtype=np.float32)
     actions[:, 1] = 0.3  # env 1 moves its arm; env 0 holds still
     ends = assert_same_run(native, sync, actions, seed=0, options={"scenario": paper_scenario})
@@ -242,6 +250,11 @@ def test_robots_in_one_space_do_not_touch():
     assert len(space.space.bodies) == 3 * 5 and len(space.space.constraints) == 3 * 11
     types = {SharedSpace.collision_types(i) for i in range(3)}
     assert len(types) == 3 and all(robot + 1 == target for robot, target in types)
+    threaded = SpaceCaptureVectorEnv(num_envs=3, physics_threads=2, scenario="paper", time_limit_s=5.0)
+    threaded.reset(seed=0)
+    assert [len(space.bodies) for space in threaded._space.spaces] == [10, 5]  # slots [0, 1] and [2]
+    assert [len(space.constraints) for space in threaded._space.spaces] == [22, 11]
+    threaded.close()
 
 
 @pytest.mark.parametrize(
@@ -253,6 +266,14 @@ def test_robots_in_one_space_do_not_touch():
         ({"num_envs": True}, TypeError, "num_envs"),
         ({"num_envs": 2, "max_episode_steps": 0}, ValueError, "max_episode_steps"),
         ({"num_envs": 2, "render_mode": "human"}, ValueError, "render_mode"),
+        (
+            {"num_envs": 2, "physics_threads": 0},
+            ValueError,
+            r"physics_threads=0 is outside the allowed range \[1, 64\]",
+        ),
+        ({"num_envs": 2, "physics_threads": 65}, ValueError, "physics_threads"),
+        ({"num_envs": 2, "physics_threads": 2.0}, TypeError, r"physics_threads must be an int in \[1, 64\]"),
+        ({"num_envs": 2, "physics_threads": True}, TypeError, "physics_threads"),
         ({"num_envs": 2, "time_limit_s": -1.0}, ValueError, "time_limit_s"),
     ],
 )
@@ -368,3 +389,13 @@ def test_train_with_native_vector_env(tmp_path):
     config = (tmp_path / "run" / "config.yml").read_text()
     assert "vec: native" in config
     assert (tmp_path / "run" / "model.zip").is_file()
+
+
+def test_reward_terms_are_the_single_envs_in_its_order():
+    """The kernels sum the terms in ``REWARD_TERMS`` order: that must be the single env's own order."""
+    from spacecapture_env.task import REWARD_TERMS
+
+    env = gym.make(PAPER)
+    env.reset(seed=0)
+    *_, info = env.step(np.zeros(3, np.float32))
+    assert tuple(key[len("reward_") :] for key in info if key.startswith("reward_")) == REWARD_TERMS
