@@ -4,7 +4,7 @@
         [--n-envs K] [--hyperparams FILE] [--set KEY=VALUE ...] [--run-dir DIR] [--resume RUN_DIR]
         [--eval-every STEPS] [--eval-episodes E] [--eval-seed B] [--checkpoint-every STEPS]
         [--bc-demos [EPISODES]] [--bc-epochs N] [--bc-batch-size B] [--bc-lr LR] [--vec {dummy,subproc,native}]
-        [--dagger-rounds R [--dagger-episodes K] [--dagger-beta B]]
+        [--physics-threads T] [--dagger-rounds R [--dagger-episodes K] [--dagger-beta B]]
         [--env-kwargs JSON] [--device DEV] [--torch-threads T] [--no-progress] [--trust-pickle]
 
 Hyper-parameters
@@ -37,7 +37,8 @@ bookkeeping included, is checkpointed as arrays), one frame, no
 Environments
 ------------
 ``make_vec_env`` (``DummyVecEnv``, or ``SubprocVecEnv`` with ``--vec
-subproc``; ``--vec native``: :mod:`agents.native_vec`) of :func:`agents.evaluate.make_env` (so a ``time_limit_s`` in
+subproc``; ``--vec native``: :mod:`agents.native_vec`, its physics in
+``--physics-threads`` threads) of :func:`agents.evaluate.make_env` (so a ``time_limit_s`` in
 ``--env-kwargs`` is the episodes' one limit, as in the evaluator), env seeds
 ``S + rank`` at the first reset, then ``VecFrameStack(frame_stack)`` when
 frame_stack > 1, then ``VecNormalize`` when ``normalize``.  The statistics are
@@ -159,7 +160,14 @@ from .run_folder import (
 from .run_metadata import _now, _yaml_text, default_run_dir, git_state, run_metadata, write_model
 from .safe_load import refuse_pickled_checkpoint
 from .safe_yaml import load_yaml_file
-from .training_env import VEC_KINDS, check_curriculum, check_training_seed, evaluate_model, make_training_env
+from .training_env import (
+    VEC_KINDS,
+    check_curriculum,
+    check_training_physics_threads,
+    check_training_seed,
+    evaluate_model,
+    make_training_env,
+)
 from .training_session import Run, _train_session
 
 DEFAULT_ENV = "SpaceCapture-CaseB-v1"
@@ -243,6 +251,7 @@ class TrainOptions:
     dagger_episodes: int | None = None  # None: agents.dagger.DEFAULT_DAGGER_EPISODES
     dagger_beta: float | None = None  # None: agents.dagger.DEFAULT_DAGGER_BETA
     vec: str = "dummy"
+    physics_threads: int = 1  # --vec native: its physics in this many threads (a speed knob; same episodes)
     curriculum: bool = False  # spacecapture_env.curriculum's tolerance curriculum on the training envs
     env_kwargs: dict[str, Any] | None = None
     device: str = "cpu"
@@ -307,6 +316,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
     if options.vec not in VEC_KINDS:
         raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {options.vec!r}")
     check_curriculum(options.curriculum, options.vec, settable_test, options.env_id)
+    check_training_physics_threads(options.physics_threads, options.vec)
     if not _is_int(options.torch_threads) or options.torch_threads < 1:
         raise ValueError(f"--torch-threads must be an int ≥ 1, got {options.torch_threads!r}")
     from .devices import check_device
@@ -336,6 +346,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         "bc": bc,
         "dagger": dagger,
         "vec": options.vec,
+        "physics_threads": int(options.physics_threads),
         "curriculum": options.curriculum,
         "device": options.device,
         "torch_threads": int(options.torch_threads),

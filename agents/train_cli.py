@@ -39,7 +39,7 @@ RUN_OPTIONS = (
     "algo", "env", "timesteps", "seed", "n_envs", "hyperparams", "overrides", "run_dir", "eval_every",
     "eval_episodes", "eval_seed", "checkpoint_every", "bc_demos", "bc_epochs", "bc_batch_size", "bc_lr",
     "dagger_rounds", "dagger_episodes", "dagger_beta", "vec", "env_kwargs", "device", "torch_threads",
-    "curriculum",
+    "curriculum", "physics_threads",
 )  # fmt: skip
 
 
@@ -154,6 +154,14 @@ def add_train_arguments(parser: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     parser.add_argument("--vec", choices=VEC_KINDS, default=None, help="vectorized env class (default: dummy)")
     parser.add_argument(
+        "--physics-threads",
+        metavar="T",
+        type=positive_int,
+        default=None,
+        help="with --vec native: step its physics in T threads (default: 1); the same episodes, faster where a "
+        "core is free (a 2-core machine training one run)",
+    )
+    parser.add_argument(
         "--curriculum", action="store_true", default=None,
         help="train under spacecapture_env.curriculum's tolerance curriculum (0.10 m with no speed test, then "
         "tighter on measured success, to the strict test), one schedule shared by the training envs (needs --vec "
@@ -214,6 +222,7 @@ def options_from_args(args: argparse.Namespace) -> TrainOptions:
         dagger_episodes=args.dagger_episodes,
         dagger_beta=args.dagger_beta,
         vec=pick(args.vec, "dummy"),
+        physics_threads=pick(args.physics_threads, 1),
         curriculum=bool(args.curriculum),
         env_kwargs=args.env_kwargs,
         device=pick(args.device, "cpu"),

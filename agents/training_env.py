@@ -64,6 +64,18 @@ def check_curriculum(curriculum: Any, vec: str, settable_test: bool, env_id: str
         )
 
 
+def check_training_physics_threads(physics_threads: Any, vec: str) -> None:
+    """``--physics-threads``: an int in the native vector env's range, and other than 1 only with ``--vec native``."""
+    from spacecapture_env.arguments import PHYSICS_THREADS_MAX
+
+    if isinstance(physics_threads, bool) or not isinstance(physics_threads, int):
+        raise TypeError(f"--physics-threads must be an int in [1, {PHYSICS_THREADS_MAX}], got {physics_threads!r}")
+    if not 1 <= physics_threads <= PHYSICS_THREADS_MAX:
+        raise ValueError(f"--physics-threads must be in [1, {PHYSICS_THREADS_MAX}], got {physics_threads}")
+    if physics_threads != 1 and vec != "native":
+        raise ValueError(f"--physics-threads {physics_threads} needs --vec native; got --vec {vec}")
+
+
 def resume_seed(seed: int, resumes: int, n_envs: int) -> int:
     """Env seed base of the ``resumes``-th resume: ``seed + resumes·n_envs``, wrapped below 1 000 000 − n_envs."""
     return (int(seed) + int(resumes) * int(n_envs)) % (EVALUATION_SEED_BASE - int(n_envs) + 1)
@@ -78,6 +90,7 @@ def make_training_env(
     normalize: Mapping[str, Any] | None,
     vec: str = "dummy",
     curriculum: Any = None,
+    physics_threads: int = 1,
 ) -> tuple[Any, Any]:
     """(vec env to train on, its ``VecNormalize`` or None): make_vec_env → VecFrameStack → VecNormalize.
 
@@ -94,10 +107,12 @@ def make_training_env(
         raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     # The env side is ToleranceCurriculum's own check (a TypeError naming set_capture_test).
     check_curriculum(curriculum is not None, vec, True, env_id)
+    check_training_physics_threads(physics_threads, vec)
     if vec == "native":  # one process, N robots in one physics space; the same episodes as "dummy"
         from .native_vec import NativeVecEnv, make_native_vector_env
 
-        venv = NativeVecEnv(make_native_vector_env(env_id, env_kwargs, n_envs), info_keywords=MONITOR_INFO_KEYWORDS)
+        native = make_native_vector_env(env_id, env_kwargs, n_envs, physics_threads)
+        venv = NativeVecEnv(native, info_keywords=MONITOR_INFO_KEYWORDS)
         venv.seed(seed)  # as make_vec_env: env i's first reset gets seed + i
     else:
         factory = functools.partial(make_env, env_id, dict(env_kwargs) if env_kwargs else None)

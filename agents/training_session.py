@@ -388,7 +388,15 @@ def _train_session(run: Run, fresh: bool, progress: bool) -> Path:
     seed = config["seed"] if fresh else resume_seed(config["seed"], resumes, hp["n_envs"])
     norm = normalize_kwargs(hp["normalize"], hp.get("gamma", 0.99))
     venv, vecnorm = make_training_env(
-        run.env_id, run.env_kwargs, hp["n_envs"], seed, run.frame_stack, norm, config["vec"], run.schedule
+        run.env_id,
+        run.env_kwargs,
+        hp["n_envs"],
+        seed,
+        run.frame_stack,
+        norm,
+        config["vec"],
+        run.schedule,
+        config.get("physics_threads", 1),  # a run folder from before the option: one thread
     )
     try:
         cls = algorithm_class(run.algo)

@@ -66,8 +66,10 @@ def serves_vectorized(env_id: str, policy_spec: str) -> bool:
     return native and policy_spec in POLICIES and policy_spec not in CARRIES_MEMORY_ACROSS_EPISODES
 
 
-def make_native_vector_env(env_id: str, env_kwargs: Mapping[str, Any] | None, n_envs: int) -> SpaceCaptureVectorEnv:
-    """``gym.make_vec(env_id, n_envs, vectorization_mode="vector_entry_point", **env_kwargs)``.
+def make_native_vector_env(
+    env_id: str, env_kwargs: Mapping[str, Any] | None, n_envs: int, physics_threads: int = 1
+) -> SpaceCaptureVectorEnv:
+    """``gym.make_vec(env_id, n_envs, vectorization_mode="vector_entry_point", physics_threads=…, **env_kwargs)``.
 
     Errors name ``env_kwargs``; ``time_limit_s`` is applied as :func:`agents.eval_env.make_env` applies it.
     """
@@ -76,7 +78,9 @@ def make_native_vector_env(env_id: str, env_kwargs: Mapping[str, Any] | None, n_
         raise ValueError(f"env_id {env_id!r} has no SpaceCapture native vector env")
     kwargs = with_time_limit(env_id, env_kwargs or {})
     try:
-        venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
+        venv = gym.make_vec(
+            env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", physics_threads=physics_threads, **kwargs
+        )
     except (TypeError, ValueError) as exc:
         raise ValueError(f"env_kwargs: {exc}") from exc
     return venv.unwrapped

@@ -373,22 +373,36 @@ def test_sb3_adapter_equals_dummy_vec_env_over_single_envs():
 
 
 def test_train_with_native_vector_env(tmp_path):
+    """``--vec native`` trains; ``--physics-threads 2`` trains the same model (the same episodes, bit for bit)."""
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("yaml")
     import json
 
+    import torch
+    from stable_baselines3 import PPO
+
     from agents.cli import main
 
-    args = [
-        "train", "--algo", "ppo", "--env", PAPER, "--env-kwargs", json.dumps({"time_limit_s": 5.0}),
-        "--timesteps", "256", "--n-envs", "4", "--vec", "native", "--run-dir", str(tmp_path / "run"),
-        "--set", "n_steps=64", "batch_size=32", "n_epochs=1", "policy_kwargs.net_arch=[32,32]",
-        "--eval-every", "256", "--eval-episodes", "1", "--checkpoint-every", "256", "--no-progress",
-    ]  # fmt: skip
-    assert main(args) == 0
-    config = (tmp_path / "run" / "config.yml").read_text()
-    assert "vec: native" in config
-    assert (tmp_path / "run" / "model.zip").is_file()
+    def train(name, *extra):
+        args = [
+            "train", "--algo", "ppo", "--env", PAPER, "--env-kwargs", json.dumps({"time_limit_s": 5.0}),
+            "--timesteps", "256", "--n-envs", "4", "--vec", "native", "--run-dir", str(tmp_path / name),
+            "--set", "n_steps=64", "batch_size=32", "n_epochs=1", "policy_kwargs.net_arch=[32,32]",
+            "--eval-every", "256", "--eval-episodes", "1", "--checkpoint-every", "256", "--no-progress", *extra,
+        ]  # fmt: skip
+        assert main(args) == 0
+        assert (tmp_path / name / "model.zip").is_file()
+        return (tmp_path / name / "config.yml").read_text(), PPO.load(tmp_path / name / "model.zip").policy
+
+    config, one = train("one")
+    assert "vec: native" in config and "physics_threads: 1" in config
+    config, two = train("two", "--physics-threads", "2")
+    assert "physics_threads: 2" in config
+    for (name, a), b in zip(one.state_dict().items(), two.state_dict().values(), strict=True):
+        assert torch.equal(a, b), name
+    with pytest.raises(SystemExit):  # threads are the native env's: refused with another vec kind
+        main(["train", "--algo", "ppo", "--timesteps", "64", "--vec", "dummy", "--physics-threads", "2",
+              "--run-dir", str(tmp_path / "refused")])  # fmt: skip
 
 
 def test_reward_terms_are_the_single_envs_in_its_order():
