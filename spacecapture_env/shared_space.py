@@ -299,14 +299,27 @@ class SharedSpace:
                 if watch(k):
                     watch = None
             if k < substeps:
-                for worker, space in zip(self._workers, self.spaces[1:], strict=True):
-                    worker.start(space._space, substeps - k, h)
-                _substeps(self.spaces[0]._space, substeps - k, h)
-                for worker in self._workers:
-                    worker.wait()
+                self._step_partitions(substeps - k, h)
         finally:
             for space in self.spaces:
                 space._locked = False
+
+    def _step_partitions(self, count: int, h: float) -> None:
+        """``count`` sub-steps of every partition: the first here, each other one in its worker's thread.
+
+        Every started worker is waited for before anything is raised (no space is left stepping).
+        """
+        started = list(zip(self._workers, self.spaces[1:], strict=False))  # none after close(): all here
+        for worker, space in started:
+            worker.start(space._space, count, h)
+        try:
+            for space in [self.spaces[0], *self.spaces[1 + len(started) :]]:
+                _substeps(space._space, count, h)
+        finally:
+            errors = [worker.wait() for worker, _ in started]
+        for error in errors:
+            if error is not None:
+                raise error
 
 
 def _substeps(cp_space: object, count: int, h: float) -> None:
@@ -336,10 +349,9 @@ class _PartitionWorker:
     def start(self, cp_space: object, count: int, h: float) -> None:
         self._jobs.put((cp_space, count, h))
 
-    def wait(self) -> None:
-        error = self._done.get()
-        if error is not None:
-            raise error
+    def wait(self) -> BaseException | None:
+        """Block until the started job is done: None, or the exception it raised."""
+        return self._done.get()
 
     def stop(self) -> None:
         self._jobs.put(None)

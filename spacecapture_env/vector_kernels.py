@@ -15,7 +15,7 @@ function named beside it, in the same order, so every float is the same bit for 
 ``math.hypot`` stays in Python (:func:`spacecapture_env.vector_math.hypot`): CPython computes it with
 its own algorithm, which the C library's ``hypot`` differs from in the last bit (≈ 0.5 % of inputs).
 
-Why compiled: at N = 16 the numpy forms cost ≈ 1 µs per call whatever N, ≈ 250 µs of a 1.1 ms
+Why compiled: at N = 16 the numpy forms cost ≈ 1 µs per call whatever N, ≈ 230 µs of a 1.1 ms
 vector step (README, "Native vector env").  ``cache=True`` keeps the machine code beside this file;
 ``error_model="numpy"``: a division by zero gives inf or NaN, as numpy, not an exception.
 """

@@ -413,3 +413,25 @@ def test_reward_terms_are_the_single_envs_in_its_order():
     env.reset(seed=0)
     *_, info = env.step(np.zeros(3, np.float32))
     assert tuple(key[len("reward_") :] for key in info if key.startswith("reward_")) == REWARD_TERMS
+
+
+def test_a_failing_physics_thread_raises_in_the_stepping_thread(monkeypatch):
+    """An error in a partition's thread reaches ``step``'s caller, after every thread has finished."""
+    from spacecapture_env import shared_space
+
+    envs = SpaceCaptureVectorEnv(num_envs=2, physics_threads=2, scenario="paper")
+    envs.reset(seed=0)
+    worker_space = envs._space.spaces[1]._space
+    real = shared_space._substeps
+
+    def failing(cp_space, count, h):
+        if cp_space == worker_space:
+            raise RuntimeError("partition 1 failed")
+        real(cp_space, count, h)
+
+    monkeypatch.setattr(shared_space, "_substeps", failing)
+    with pytest.raises(RuntimeError, match="partition 1 failed"):
+        envs.step(np.zeros((2, 3), np.float32))
+    monkeypatch.setattr(shared_space, "_substeps", real)
+    envs.close()
+    assert all(not space._locked for space in envs._space.spaces)
