@@ -104,6 +104,16 @@ class EpisodeObserver:
         """After decision ``step`` (1, 2, ...): its action and what ``env.step`` returned; ``done`` at the last."""
 
 
+def joint_torque_squares(actions: np.ndarray, tau_max: np.ndarray) -> np.ndarray:
+    """τ1² + τ2² (N²·m²) of the joint torques that torque-mode actions (..., 3) command: clipped, scaled by τ_max.
+
+    Plain products and one sum, element by element (not a dot product, whose BLAS kernel may fuse them).
+    """
+    a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+    t1, t2 = a[..., 1] * tau_max[0], a[..., 2] * tau_max[1]
+    return t1 * t1 + t2 * t2
+
+
 class _Metrics(EpisodeObserver):
     """The running metrics of an episode (return, attitudes, peak wheel momentum, joint effort)."""
 
@@ -124,14 +134,20 @@ class _Metrics(EpisodeObserver):
         self.peak_h = abs(float(info["wheel_momentum"]))
 
     def on_step(self, step: int, action: Any, obs: Any, reward: float, info: Mapping[str, Any], done: bool) -> None:
+        torque_sq = float(joint_torque_squares(np.reshape(action, -1), self.tau_max)) if self.torque_mode else 0.0
+        self.add(step, float(reward), float(info["base_attitude"]), float(info["wheel_momentum"]), torque_sq)
+
+    def add(self, step: int, reward: float, base_attitude: float, wheel_momentum: float, torque_sq: float) -> None:
+        """Decision ``step``'s numbers (SI): what :meth:`on_step` reads from its action and ``info``.
+
+        ``torque_sq`` is :func:`joint_torque_squares` of the action (read in torque mode only).
+        """
         self.steps = step
-        self.episode_return += float(reward)
+        self.episode_return += reward
         if self.torque_mode:
-            a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
-            tau = a[1:3] * self.tau_max
-            self.effort += float(tau @ tau) * self.dt
-        self.attitudes.append(float(info["base_attitude"]))
-        self.peak_h = max(self.peak_h, abs(float(info["wheel_momentum"])))
+            self.effort += torque_sq * self.dt
+        self.attitudes.append(base_attitude)
+        self.peak_h = max(self.peak_h, abs(wheel_momentum))
 
 
 class _Recorder(EpisodeObserver):

@@ -35,7 +35,7 @@ from baselines import RobotKnowledge
 from spacecapture_env.vector import SpaceCaptureVectorEnv
 
 from .eval_seeds import SEED_BLOCK, _is_int
-from .rollout import EpisodeResult, _Metrics, _result, policy_plan
+from .rollout import EpisodeResult, _Metrics, _result, joint_torque_squares, policy_plan
 from .time_limit import with_time_limit
 
 DEFAULT_VEC_ENVS = 100  # the benchmark's 100 episodes at once: one vector step per decision of the longest one
@@ -173,7 +173,8 @@ def play_episodes(
     for r in range(n):
         metrics[r].on_reset(_row(obs, r), RowInfo(infos, r))
     actions = np.zeros(venv.action_space.shape, dtype=np.float32)
-    taken: list[Any] = [None] * n
+    torque_mode, tau_max = metrics[0].torque_mode, metrics[0].tau_max
+    zeros = [0.0] * n
     rows = list(range(n))  # the rows playing an episode
     while rows:
         for r in rows:
@@ -181,16 +182,19 @@ def play_episodes(
             action, states[r] = policies[r].predict(
                 _row(obs, r), state=states[r], episode_start=start, deterministic=True
             )
-            actions[r] = taken[r] = action
+            actions[r] = action
             starts[r] = False
         obs, rewards, terminated, truncated, infos = venv.step(actions)
         done, reward = (terminated | truncated).tolist(), rewards.tolist()
+        # _Metrics.on_step's numbers for every row at once (a row playing an episode reports every key).
+        attitude, momentum = infos["base_attitude"].tolist(), infos["wheel_momentum"].tolist()
+        torque_sq = joint_torque_squares(actions, tau_max).tolist() if torque_mode else zeros
         resets, ended = [], []
         for r in rows:
-            info = RowInfo(infos, r)
-            metrics[r].on_step(metrics[r].steps + 1, taken[r], _row(obs, r), reward[r], info, done[r])
+            metrics[r].add(metrics[r].steps + 1, reward[r], attitude[r], momentum[r], torque_sq[r])
             if not done[r]:
                 continue
+            info = RowInfo(infos, r)
             index = episode[r]
             plan = policy_plan(policies[r])
             results[index] = _result(knowledge, metrics[r], int(seeds[index]), info, bool(terminated[r]), plan)
