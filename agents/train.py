@@ -160,14 +160,7 @@ from .run_folder import (
 from .run_metadata import _now, _yaml_text, default_run_dir, git_state, run_metadata, write_model
 from .safe_load import refuse_pickled_checkpoint
 from .safe_yaml import load_yaml_file
-from .training_env import (
-    VEC_KINDS,
-    check_curriculum,
-    check_training_physics_threads,
-    check_training_seed,
-    evaluate_model,
-    make_training_env,
-)
+from .training_env import check_training_seed, check_vec_options, evaluate_model, make_training_env
 from .training_session import Run, _train_session
 
 DEFAULT_ENV = "SpaceCapture-CaseB-v1"
@@ -313,10 +306,7 @@ def prepare_training(options: TrainOptions) -> dict[str, Any]:
         raise ValueError(f"--eval-seed must be an int ≥ 0, got {options.eval_seed!r}")
     if options.checkpoint_every is not None and (not _is_int(options.checkpoint_every) or options.checkpoint_every < 1):
         raise ValueError(f"--checkpoint-every must be an int ≥ 1 (env steps), got {options.checkpoint_every!r}")
-    if options.vec not in VEC_KINDS:
-        raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {options.vec!r}")
-    check_curriculum(options.curriculum, options.vec, settable_test, options.env_id)
-    check_training_physics_threads(options.physics_threads, options.vec)
+    check_vec_options(options.vec, options.curriculum, settable_test, options.env_id, options.physics_threads)
     if not _is_int(options.torch_threads) or options.torch_threads < 1:
         raise ValueError(f"--torch-threads must be an int ≥ 1, got {options.torch_threads!r}")
     from .devices import check_device

@@ -53,6 +53,14 @@ def check_training_seed(seed: Any, n_envs: int = 1) -> int:
     return int(seed)
 
 
+def check_vec_options(vec: Any, curriculum: Any, settable_test: bool, env_id: str, physics_threads: Any = 1) -> None:
+    """``--vec``, ``--curriculum`` and ``--physics-threads`` together (errors name the option)."""
+    if vec not in VEC_KINDS:
+        raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {vec!r}")
+    check_curriculum(curriculum, vec, settable_test, env_id)
+    check_training_physics_threads(physics_threads, vec)
+
+
 def check_curriculum(curriculum: Any, vec: str, settable_test: bool, env_id: str) -> None:
     """``--curriculum`` needs one process (a schedule shared by every env) and an env whose capture test can be set."""
     if not isinstance(curriculum, bool):
@@ -103,11 +111,8 @@ def make_training_env(
     from .eval_env import make_env
 
     check_training_seed(seed, n_envs)
-    if vec not in VEC_KINDS:
-        raise ValueError(f"--vec must be one of {list(VEC_KINDS)}, got {vec!r}")
     # The env side is ToleranceCurriculum's own check (a TypeError naming set_capture_test).
-    check_curriculum(curriculum is not None, vec, True, env_id)
-    check_training_physics_threads(physics_threads, vec)
+    check_vec_options(vec, curriculum is not None, True, env_id, physics_threads)
     if vec == "native":  # one process, N robots in one physics space; the same episodes as "dummy"
         from .native_vec import NativeVecEnv, make_native_vector_env
 
