@@ -15,6 +15,7 @@ import dataclasses
 import itertools
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from . import kernels
 
 CHORD_POINTS = 100  # N of eq 29 (the paper's value)
 TIE_BAND = 0.001  # chord points within 0.1 % of the best dexterity count as tied
+GAP_TIE_REL = 1e-12  # joint-space gaps this near (relative) are too near to order: numpy's argmin decides
 ADMISSIBLE_BLOCK = 8  # chord points tested at a time against an admissibility check
 
 
@@ -60,6 +62,10 @@ class ChordCandidates:
         only the points that can change its answer, each point's admissibility at most once (the
         memo), and a question asked again (the same feasible points) gets the same answer at once.
         """
+        if admissible is None:
+            answer = self._best_unchecked(earliest_s, prefer)
+            if answer is not kernels.UNSURE:
+                return answer
         ranking = self.ranking()
         if ranking is None:
             return self.best_by_arrays(earliest_s, prefer, admissible)
@@ -83,6 +89,29 @@ class ChordCandidates:
             return None
         config, point, dexterity, time_to_point, count = answer
         return config.copy(), point, dexterity, time_to_point, count
+
+    def _best_unchecked(self, earliest_s: float, prefer: np.ndarray | None) -> Any:
+        """:meth:`best` with no admissibility check, compiled (:func:`baselines.kernels.best_unchecked`).
+
+        ``kernels.UNSURE`` when the kernel cannot call it (two joint-space gaps within twice
+        ``GAP_TIE_REL``, far beyond libm's and CPython's ``hypot`` differing in the last bit): then
+        the ranked search answers.
+        """
+        reach_s = max(earliest_s, 0.0) * self.speed
+        if reach_s != reach_s:
+            return None  # NaN: no point passes the comparison
+        has_prefer = prefer is not None
+        p1, p2 = (float(prefer[0]), float(prefer[1])) if has_prefer else (0.0, 0.0)
+        i, feasible = kernels.best_unchecked(
+            self.s_values, self.ok, self.dexterity, self.t1, self.t2, reach_s, has_prefer, p1, p2, TIE_BAND,
+            2.0 * GAP_TIE_REL,
+        )  # fmt: skip
+        if i == kernels.UNSURE:
+            return kernels.UNSURE
+        if i == kernels.NO_POINT:
+            return None
+        time_to_point = float(self.s_values[i]) / self.speed
+        return np.array([self.t1[i], self.t2[i]]), self.points[i], float(self.dexterity[i]), time_to_point, feasible
 
     def _best(
         self,
@@ -234,7 +263,7 @@ class ChordCandidates:
         p0, p1 = float(prefer[0]), float(prefer[1])
         gaps = sorted((math.hypot(t1[j] - p0, t2[j] - p1), j) for j in sorted(index))
         for (a, _), (b, _) in itertools.pairwise(gaps):
-            if b - a <= 1e-12 * (1.0 + a):
+            if b - a <= GAP_TIE_REL * (1.0 + a):
                 return None
         return [j for _, j in gaps]
 
@@ -246,7 +275,7 @@ class ChordCandidates:
         p0, p1 = float(prefer[0]), float(prefer[1])
         gaps = [math.hypot(t1[j] - p0, t2[j] - p1) for j in index]
         order = sorted(range(len(index)), key=gaps.__getitem__)
-        if gaps[order[1]] - gaps[order[0]] <= 1e-12 * (1.0 + gaps[order[0]]):  # too near to call: as numpy has it
+        if gaps[order[1]] - gaps[order[0]] <= GAP_TIE_REL * (1.0 + gaps[order[0]]):  # too near to call: numpy's
             near = np.array(index)
             exact = np.hypot(self.t1[near] - prefer[0], self.t2[near] - prefer[1])
             return index[int(np.argmin(exact))]

@@ -108,6 +108,66 @@ def chord_grid(
     return s, points, t1, t2, ok, dexterity
 
 
+NO_POINT = -2  # best_unchecked: no chord point is feasible
+
+
+@njit(cache=True, error_model="numpy")
+def best_unchecked(
+    s: np.ndarray,
+    ok: np.ndarray,
+    dexterity: np.ndarray,
+    t1: np.ndarray,
+    t2: np.ndarray,
+    reach_s: float,
+    has_prefer: bool,
+    prefer_1: float,
+    prefer_2: float,
+    tie_band: float,
+    unsure_gap: float,
+) -> tuple[int, int]:
+    """(chosen index, feasible points) of ``ChordCandidates.best`` with no admissibility check.
+
+    Feasible: reachable, from the first point with s ≥ ``reach_s`` (m) on.  The most dexterous (first
+    of equals), or the one nearest the preferred (θ1, θ2) among those within ``tie_band`` of its D.
+    ``UNSURE``: two gaps within ``unsure_gap`` (relative), or a grid not ascending (the caller's search
+    decides: its ``math.hypot`` is not libm's); ``NO_POINT``: nothing feasible.
+    """
+    n = s.shape[0]
+    if n >= 2 and not (s[1] >= s[0] and s[n - 1] >= s[n - 2]):
+        return UNSURE, 0
+    first = n
+    for i in range(n):
+        if s[i] >= reach_s:
+            first = i
+            break
+    feasible, top, best = 0, 0.0, -1
+    for i in range(first, n):
+        if ok[i]:
+            feasible += 1
+            if best < 0 or dexterity[i] > top:
+                top, best = dexterity[i], i
+    if feasible == 0:
+        return NO_POINT, 0
+    if not has_prefer:
+        return best, feasible
+    threshold = (1.0 - tie_band) * top
+    only, nearest, gap_1, gap_2, near = -1, -1, math.inf, math.inf, 0
+    for i in range(first, n):
+        if ok[i] and dexterity[i] >= threshold:
+            near += 1
+            only = i
+            gap = math.hypot(t1[i] - prefer_1, t2[i] - prefer_2)
+            if gap < gap_1:
+                nearest, gap_1, gap_2 = i, gap, gap_1
+            elif gap < gap_2:
+                gap_2 = gap
+    if near == 1:
+        return only, feasible
+    if nearest < 0 or not gap_2 - gap_1 > unsure_gap * (1.0 + gap_1):  # NaN gaps included
+        return UNSURE, feasible
+    return nearest, feasible
+
+
 @njit(cache=True, error_model="numpy")
 def arm_path_verdicts(
     weights: np.ndarray,

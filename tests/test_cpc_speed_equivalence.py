@@ -404,3 +404,32 @@ def test_bench_reports_single_and_batched_cost_beside_the_env_step(tmp_path):
     assert batched["rows"] == 2 and batched["per_row"]["calls"] == 60 and batched["env_step"]["calls"] == 120
     assert batched["decision_per_env_step"] > 0
     assert json.loads(out.read_text())["env"] == "SpaceCapture-Paper-v1"
+
+
+def test_unchecked_best_handles_ties_as_the_whole_array_search():
+    """The compiled unchecked search on made-up grids: equal D, a preference equidistant from two points,
+    a single near-best point, nothing reached in time: each answer is :meth:`best_by_arrays`'s."""
+    s = np.linspace(0.0, 0.9, 10)
+    t1, t2 = np.linspace(-1.0, 1.0, 10), np.linspace(0.5, 1.4, 10)
+    dexterity = np.array([0.2, 0.9, 0.5, 0.9, 0.1, 0.8995, 0.3, 0.9, 0.2, 0.4])
+    ok = np.array([True, True, True, True, True, True, True, True, False, True])
+    points = np.stack([s, s], axis=1)
+    grid = chord.ChordCandidates(0.1, s, points, t1, t2, ok, dexterity)
+    midway = np.array([0.5 * (t1[1] + t1[3]), 0.5 * (t2[1] + t2[3])])  # as near to point 1 as to point 3
+    for earliest, prefer in [
+        (0.0, None),  # equal D at 1, 3, 7: the first
+        (3.5, None),  # from s ≥ 0.35 on: 7
+        (0.0, np.array([t1[7], t2[7]])),  # near-best 1, 3, 5, 7: the nearest, 7
+        (0.0, midway),  # 1 and 3 equally near: numpy's argmin (the first)
+        (7.5, np.array([0.0, 0.0])),  # only 9 is left
+        (9.5, None),  # nothing is reached in time
+    ]:
+        fast = grid.best(earliest, prefer)
+        slow = chord.ChordCandidates(0.1, s, points, t1, t2, ok, dexterity).best_by_arrays(earliest, prefer)
+        if slow is None:
+            assert fast is None
+            continue
+        np.testing.assert_array_equal(fast[0], slow[0])
+        np.testing.assert_array_equal(fast[1], slow[1])
+        assert fast[2:] == slow[2:], (earliest, prefer)
+    assert grid.best(0.0, midway)[0].tolist() == [t1[1], t2[1]]
