@@ -85,6 +85,14 @@ def add_evaluate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_vec_envs_argument(parser)
     parser.add_argument(
+        "--physics-threads",
+        metavar="T",
+        type=positive_int,
+        default=1,
+        help="with --vec-envs > 1: the native vector env's physics in T threads (default: %(default)s); the "
+        "same numbers, faster where a core is free",
+    )
+    parser.add_argument(
         "--allow-env-mismatch",
         action="store_true",
         help="score a saved model on another env id than the one its sidecar names (e.g. a -v0 model on -v1)",
@@ -141,7 +149,9 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
     from .run_checks import check_output_dir, check_output_file, check_video_path, set_torch_threads
 
     try:
-        validate_arguments(args.env, args.policy, args.episodes, args.seed, args.env_kwargs, args.vec_envs)
+        validate_arguments(
+            args.env, args.policy, args.episodes, args.seed, args.env_kwargs, args.vec_envs, args.physics_threads
+        )
         make_env(args.env, args.env_kwargs).close()  # bad env kwargs are usage errors, found before any episode
         # Every output is checked before the first episode: a run must not fail at its end on a bad path.
         if args.json is not None:
@@ -163,6 +173,7 @@ def run_evaluate(args: argparse.Namespace, parser: argparse.ArgumentParser) -> i
         "trust_pickle": args.trust_pickle,
         "allow_env_mismatch": args.allow_env_mismatch,
         "vec_envs": args.vec_envs,
+        "physics_threads": args.physics_threads,
     }
     # --plot/--video record episode 0 while the evaluation runs it: no episode runs twice.
     recording = args.plot is not None or args.video is not None

@@ -57,6 +57,7 @@ from typing import Any
 import gymnasium as gym
 
 from baselines import RobotKnowledge
+from spacecapture_env.arguments import check_physics_threads
 
 from .eval_env import make_env, spacecapture_env_ids
 from .eval_report import evaluation_report, to_jsonable
@@ -105,8 +106,9 @@ def validate_arguments(
     seed: Any = 0,
     env_kwargs: Any = None,
     vec_envs: Any = DEFAULT_VEC_ENVS,
+    physics_threads: Any = 1,
 ) -> None:
-    """Raise ``ValueError`` naming the first bad argument of :func:`evaluate` (nothing is built)."""
+    """``ValueError`` (``TypeError``: a non-int physics_threads) naming the first bad argument; nothing is built."""
     if not isinstance(env_id, str) or env_id not in gym.envs.registry:
         known = spacecapture_env_ids()
         close = difflib.get_close_matches(str(env_id), known, n=1)
@@ -116,6 +118,7 @@ def validate_arguments(
     check_episodes(episodes)
     check_seed(seed)
     check_vec_envs(vec_envs)
+    check_physics_threads(physics_threads)
     if env_kwargs is not None:
         if not isinstance(env_kwargs, Mapping):
             raise ValueError(f"env_kwargs must be a dict or None, got {type(env_kwargs).__name__}")
@@ -255,6 +258,7 @@ def evaluate(
     trust_pickle: bool = False,
     allow_env_mismatch: bool = False,
     vec_envs: int = DEFAULT_VEC_ENVS,
+    physics_threads: int = 1,
 ) -> dict[str, Any]:
     """Evaluate ``policy_spec`` on ``env_id`` over ``episodes`` fixed-seed episodes; a JSON-ready report.
 
@@ -271,7 +275,8 @@ def evaluate(
     ``ValueError`` unless ``allow_env_mismatch``; the report's ``env_mismatch`` then says so.
     ``vec_envs`` (int in [1, 1000]): a scripted policy's episodes run that many at a time on the native
     vector env (:mod:`agents.vector_rollout`), each the episode the single loop (``vec_envs=1``, and always
-    for saved models) plays: the report is the same.
+    for saved models) plays: the report is the same.  ``physics_threads``: that vector env's physics in
+    this many threads (its ``physics_threads``; the same report, faster where a core is free).
     """
     report, _ = _evaluate(
         env_id,
@@ -285,6 +290,7 @@ def evaluate(
         allow_env_mismatch,
         None,
         vec_envs,
+        physics_threads,
     )
     return report
 
@@ -303,6 +309,7 @@ def evaluate_recorded(
     frame_size: tuple[int, int] | None = None,
     snapshot_every: int = SNAPSHOT_EVERY_STEPS,
     vec_envs: int = DEFAULT_VEC_ENVS,
+    physics_threads: int = 1,
 ) -> tuple[dict[str, Any], EpisodeResult]:
     """:func:`evaluate`, with evaluation episode 0 recorded while it runs: (report, episode 0).
 
@@ -326,6 +333,7 @@ def evaluate_recorded(
         allow_env_mismatch,
         {"record": True, "snapshot_every": snapshot_every, "frame_stride": frame_stride, "frame_size": frame_size},
         vec_envs,
+        physics_threads,
     )
     assert first is not None
     return report, first
@@ -343,9 +351,10 @@ def _evaluate(
     allow_env_mismatch: bool,
     recording: Mapping[str, Any] | None,
     vec_envs: int = DEFAULT_VEC_ENVS,
+    physics_threads: int = 1,
 ) -> tuple[dict[str, Any], EpisodeResult | None]:
     """The evaluation loop; ``recording`` (keywords of :func:`run_episode`) applies to episode 0 only."""
-    validate_arguments(env_id, policy_spec, episodes, seed, env_kwargs, vec_envs)
+    validate_arguments(env_id, policy_spec, episodes, seed, env_kwargs, vec_envs, physics_threads)
     if recording is not None:  # before any episode: a bad argument must not cost a whole evaluation
         check_recording(recording["snapshot_every"], recording["frame_stride"], recording["frame_size"])
     mismatch = check_model_env(policy_spec, env_id, allow_env_mismatch)
@@ -382,6 +391,7 @@ def _evaluate(
                 seeds[start:],
                 rows,
                 lambda j, result: keep(start + j, result),
+                physics_threads,
             )
         else:
             for i in range(start, episodes):

@@ -103,9 +103,13 @@ def evaluate_episodes(
     seeds: Sequence[int],
     rows: int,
     on_result: Callable[[int, EpisodeResult], None] | None = None,
+    physics_threads: int = 1,
 ) -> list[EpisodeResult]:
-    """:func:`play_episodes` of ``seeds`` on a fresh vector env of ``rows`` rows, one ``make_policy()`` per row."""
-    venv = make_native_vector_env(env_id, env_kwargs, rows)
+    """:func:`play_episodes` of ``seeds`` on a fresh vector env of ``rows`` rows, one ``make_policy()`` per row.
+
+    ``physics_threads``: the vector env's (its physics in that many threads; the same episodes).
+    """
+    venv = make_native_vector_env(env_id, env_kwargs, rows, physics_threads)
     try:
         return play_episodes(venv, [make_policy() for _ in range(rows)], knowledge, seeds, on_result)
     finally:

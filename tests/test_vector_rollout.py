@@ -36,6 +36,15 @@ def test_vectorized_episodes_equal_the_single_loops(env_id, policy, episodes, ro
     assert _without_command(vector) == _without_command(single)
 
 
+def test_physics_threads_give_the_same_report():
+    """``physics_threads=2`` (two pymunk spaces in two threads) evaluates the same episodes as one thread."""
+    one = evaluate(CASE_A, "attitude-hold", 4, env_kwargs=SHORTEST, progress=False, vec_envs=4)
+    two = evaluate(CASE_A, "attitude-hold", 4, env_kwargs=SHORTEST, progress=False, vec_envs=4, physics_threads=2)
+    assert two["per_episode"] == one["per_episode"] and _without_command(two) == _without_command(one)
+    with pytest.raises(ValueError, match=r"physics_threads=0 is outside the allowed range \[1, 64\]"):
+        validate_arguments(CASE_A, "cpc", 1, 0, None, 4, 0)
+
+
 def test_time_limit_cuts_and_seed_blocks_match_through_reused_rows():
     """Seed block 3, a TimeLimit cut at 150 decisions: 7 episodes on 3 rows, records in seed order."""
     kwargs = {"time_limit_s": 10.0, "max_episode_steps": 150}  # TimeLimit's cut, through the vector env too
