@@ -113,13 +113,6 @@ class SharedSpace:
         # A space dropped without close() still ends its threads (they hold no reference to it).
         self._finalizer = weakref.finalize(self, _PartitionWorker.release_all, list(self._workers))
 
-    @property
-    def space(self) -> pymunk.Space:
-        """The pymunk space of a single partition (``threads=1``)."""
-        if self.partitions != 1:
-            raise AttributeError("a SharedSpace of several partitions has one space per partition: use .spaces")
-        return self.spaces[0]
-
     def _space_of(self, slot: int) -> pymunk.Space:
         return self.spaces[self._partition_of[slot]]
 

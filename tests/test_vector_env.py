@@ -247,7 +247,8 @@ def test_robots_in_one_space_do_not_touch():
     envs = SpaceCaptureVectorEnv(num_envs=3, scenario="paper", time_limit_s=5.0)
     envs.reset(seed=0)
     space = envs._space
-    assert len(space.space.bodies) == 3 * 5 and len(space.space.constraints) == 3 * 11
+    assert len(space.spaces) == 1  # one thread: one pymunk space for every robot
+    assert len(space.spaces[0].bodies) == 3 * 5 and len(space.spaces[0].constraints) == 3 * 11
     types = {SharedSpace.collision_types(i) for i in range(3)}
     assert len(types) == 3 and all(robot + 1 == target for robot, target in types)
     threaded = SpaceCaptureVectorEnv(num_envs=3, physics_threads=2, scenario="paper", time_limit_s=5.0)
