@@ -73,13 +73,10 @@ def check_curriculum(curriculum: Any, vec: str, settable_test: bool, env_id: str
 
 
 def check_training_physics_threads(physics_threads: Any, vec: str) -> None:
-    """``--physics-threads``: an int in the native vector env's range, and other than 1 only with ``--vec native``."""
-    from spacecapture_env.arguments import PHYSICS_THREADS_MAX
+    """``--physics-threads``: the native vector env's own range, and other than 1 only with ``--vec native``."""
+    from spacecapture_env.arguments import check_physics_threads
 
-    if isinstance(physics_threads, bool) or not isinstance(physics_threads, int):
-        raise TypeError(f"--physics-threads must be an int in [1, {PHYSICS_THREADS_MAX}], got {physics_threads!r}")
-    if not 1 <= physics_threads <= PHYSICS_THREADS_MAX:
-        raise ValueError(f"--physics-threads must be in [1, {PHYSICS_THREADS_MAX}], got {physics_threads}")
+    check_physics_threads(physics_threads)
     if physics_threads != 1 and vec != "native":
         raise ValueError(f"--physics-threads {physics_threads} needs --vec native; got --vec {vec}")
 

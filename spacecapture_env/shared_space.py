@@ -82,7 +82,7 @@ def _robot_shapes(world: RobotWorld) -> tuple[pymunk.Shape, ...]:
 
 
 class SharedSpace:
-    """``num_envs`` slots, each holding one world's robot and target in a single pymunk space."""
+    """``num_envs`` slots, each holding one world's robot and target, in one pymunk space per partition."""
 
     def __init__(self, num_envs: int, iterations: int, threads: int = 1) -> None:
         # Slots in contiguous blocks, one pymunk space per block; blocks step in parallel threads (see step).
@@ -118,10 +118,10 @@ class SharedSpace:
 
     def close(self) -> None:
         """Stop the partitions' threads (a closed space is not stepped again)."""
+        self._finalizer()  # asks every worker to end (once: a later call or garbage collection does nothing)
         for worker in self._workers:
-            worker.stop()
+            worker.join()
         self._workers = []
-        self._finalizer.detach()
 
     @staticmethod
     def collision_types(slot: int) -> tuple[int, int]:
@@ -346,12 +346,12 @@ class _PartitionWorker:
         """Block until the started job is done: None, or the exception it raised."""
         return self._done.get()
 
-    def stop(self) -> None:
-        self._jobs.put(None)
+    def join(self) -> None:
+        """Wait for the thread to end (after :meth:`release_all` asked it to)."""
         self._thread.join()
 
     @staticmethod
     def release_all(workers: list[_PartitionWorker]) -> None:
-        """Ask ``workers``' threads to end, without waiting (for a space garbage-collected unclosed)."""
+        """Ask ``workers``' threads to end, without waiting (``close``, or a space garbage-collected unclosed)."""
         for worker in workers:
             worker._jobs.put(None)

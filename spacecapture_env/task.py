@@ -106,7 +106,6 @@ class CaptureTask:
         w, dt = self.w, self.dt
         captured = (not collided) and self.is_captured(distance, relative_speed)
         frac = abs(wheel_momentum) / self.wheel_momentum_max
-        saturation_band = WHEEL_SATURATION_BAND
         at_limit = sum(
             1 for i in range(2) if joint_angles[i] <= self._limit_lo[i] or joint_angles[i] >= self._limit_hi[i]
         )
@@ -114,7 +113,9 @@ class CaptureTask:
             "progress": w.progress * (previous_distance - distance),
             "capture": w.capture if captured else 0.0,
             "attitude_disturbance": -w.attitude_disturbance * abs(base_rate) * dt,
-            "wheel_saturation": -w.wheel_saturation * dt * max(0.0, (frac - WHEEL_SATURATION_ONSET) / saturation_band),
+            "wheel_saturation": -w.wheel_saturation
+            * dt
+            * max(0.0, (frac - WHEEL_SATURATION_ONSET) / WHEEL_SATURATION_BAND),
             "joint_limit": -w.joint_limit * dt * at_limit,
             "control_effort": -w.control_effort * dt * action_sq_norm / 3.0,
             "collision": -w.collision if collided else 0.0,

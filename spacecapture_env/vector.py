@@ -323,7 +323,7 @@ class SpaceCaptureVectorEnv(VectorEnv):
         needed = self._gate.needed(sel, bodies, start, speed, present, accelerated)
         for j in np.flatnonzero(needed != present).tolist():
             space.set_shapes(int(live[j]), bool(needed[j]))
-        motors = motor_values(bodies[:, :3, 0], tracking, commands, period, self._k)
+        motors = motor_values(bodies[:, :3, 0], tracking, commands, self._k)
         space.command(live.tolist(), start, chord, motors)
         space.collided[sel] = False  # as the single env clears world.collided before its physics
         watch = None

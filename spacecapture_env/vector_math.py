@@ -42,14 +42,17 @@ class RobotConstants:
 
     def __init__(self, env: SpaceCaptureEnv) -> None:
         world = env.world
-        masses = [m for _, m, _ in world._mass_table]
-        moments = [i for _, _, i in world._mass_table]
-        self.masses, self.moments = masses, moments  # base, link 1, link 2, wheel
+        # base, link 1, link 2, wheel
+        self.mass_array = np.array([m for _, m, _ in world._mass_table], dtype=float)
+        self.moment_array = np.array([i for _, _, i in world._mass_table], dtype=float)
         self.total_mass = world._total_mass
         self.ee_offset = world._ee_offset
         self.rotor_inertia = world._rotor_inertia
         self.stop_lo, self.stop_hi = world._stop_angles
-        self.brake_times = world._stop_brake_times
+        # RobotWorld._apply_commands's soft-stop gains for a decision of the env's period (1/s).
+        self.stop_gain = np.array(
+            [1.0 / max(SOFT_STOP_PERIODS * env.decision_period, brake) for brake in world._stop_brake_times]
+        )
         self.wheel_torque_max = world.wheel_motor.torque_max
         self.wheel_rate_max = world.wheel_motor.rate_max
         self.joint_torque_max = (world.joint1_motor.torque_max, world.joint2_motor.torque_max)
@@ -59,7 +62,6 @@ class RobotConstants:
             np.array(self.joint_torque_max),
         )
         self.stop_lo_array, self.stop_hi_array = np.array(self.stop_lo), np.array(self.stop_hi)
-        self.mass_array, self.moment_array = np.array(masses, dtype=float), np.array(moments, dtype=float)
 
 
 def sense(bodies: np.ndarray, k: RobotConstants) -> np.ndarray:
@@ -69,9 +71,7 @@ def sense(bodies: np.ndarray, k: RobotConstants) -> np.ndarray:
     return out
 
 
-def motor_values(
-    angles: np.ndarray, tracking: np.ndarray, commands: np.ndarray, duration: float, k: RobotConstants
-) -> np.ndarray:
+def motor_values(angles: np.ndarray, tracking: np.ndarray, commands: np.ndarray, k: RobotConstants) -> np.ndarray:
     """``RobotWorld._apply_commands`` then ``GovernedMotor.apply`` for N robots: (N, 12) motor values.
 
     ``angles`` (N, 3): base, link 1, link 2 body angles (rad); ``tracking`` (N, 3) bool and
@@ -79,13 +79,12 @@ def motor_values(
     Row layout: per motor (wheel, joint 1, joint 2) the up motor's max force and rate, then the
     down motor's.
     """
-    gain = np.array([1.0 / max(SOFT_STOP_PERIODS * duration, brake) for brake in k.brake_times])
     out = np.empty((len(angles), 12))
     kernels.motor_rows(
         angles,
         tracking,
         commands,
-        gain,
+        k.stop_gain,
         k.stop_lo_array,
         k.stop_hi_array,
         k.joint_rate_max_array,
