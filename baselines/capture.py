@@ -20,7 +20,7 @@ from spacecapture_env.estimation import TargetKalmanFilter
 from spacecapture_env.kinematics import wrap_angle
 from spacecapture_env.robot import BASE_RATE_TIME_CONSTANT_S
 
-from . import clearance, kernels, planning
+from . import clearance, decision_kernels, kernels, planning
 from .planning import Plan
 from .policy_base import Policy
 from .robot_model import Reading, RobotKnowledge, decode
@@ -81,6 +81,8 @@ class CapturePolicy(Policy):
     tip_first = False  # drop capture points the target reaches past the wrist (cpc's switch)
     arrive_early = False  # far from Θ_bst: joints straight at the rate limit, base on a short time constant
     terminal_integral = False  # integral action in the terminal tracker (cpc's switch)
+    # m: None, Θ̇d from the virtual manipulator (eqs 42–46); a length λ, gjm's damped generalized-Jacobian solve
+    JG_DAMPING: float | None = None
 
     def __init__(self, knowledge: RobotKnowledge) -> None:
         super().__init__(knowledge)
@@ -92,10 +94,45 @@ class CapturePolicy(Policy):
         self.momentum_max = k.limits.wheel_momentum_max / planning.WHEEL_SAFETY_FACTOR
         self.filter = TargetKalmanFilter(self.dt, k.noise.camera_m, math.radians(k.noise.angle_deg))
         self._joint_torque_limits = tuple(float(t) for t in k.limits.joint_torque_max)  # N·m
+        self._torque_limits = np.array([*self._joint_torque_limits, k.limits.wheel_torque_max])  # N·m
+        self._control_gains = np.array([JOINT_KP, JOINT_TIME_CONSTANT_S, BASE_KP, BASE_TIME_CONSTANT_S, self.dt])
         self._joint_rate_max = np.array(k.limits.joint_rate_max)
         # (q, φ_k − φ_l, M(φ), the locked inertia in q) of this decision
         self._dynamics: tuple[tuple[float, ...], np.ndarray, np.ndarray, np.ndarray] | None = None
         self._workspace_radii = (self.vm.gws_radius, self.vm.cws_radius, self.vm.rws_radius)
+        lim = k.limits
+        self._wheel_torque = lim.wheel_torque_max / planning.WHEEL_SAFETY_FACTOR  # N·m, the planner's share
+        # rad/s: the most a rate action can ask for (plan the arm for what the base does); torque mode: none
+        self._base_rate_top = lim.base_rate_max if k.control_mode == "rate" else math.inf
+        constants = {
+            "decision_period_s": self.dt,
+            "joint_rate_max": self.rate_max,
+            "momentum_max": self.momentum_max,
+            "wheel_torque": self._wheel_torque,
+            "base_rate_top": self._base_rate_top,
+            "terminal_integral_band_m": TERMINAL_INTEGRAL_BAND_M,
+            "terminal_integral_s": TERMINAL_INTEGRAL_S,
+            "early_turn_time_s": EARLY_TURN_TIME_S,
+            "approach_switch_rad": APPROACH_SWITCH_RAD,
+            "b0": self.vm.b0_hat,
+            "l1": self.vm.L1_hat,
+            "l2": self.vm.L2_hat,
+            "singularity_band": planning.SINGULARITY_BAND,
+            "singularity_damping": planning.SINGULARITY_DAMPING,
+            "jg_damping_squared": 0.0 if self.JG_DAMPING is None else self.JG_DAMPING**2,
+        }
+        self._plan_constants = np.array([float(constants[key]) for key in decision_kernels.CONSTANTS])
+        switches = {
+            "terminal": False,  # set every decision
+            "terminal_integral": self.terminal_integral,
+            "arrive_early": self.arrive_early,
+            "base_rate_limit": self.base_rate_limit,
+            "joint_limit_guard": self.joint_limit_guard,
+            "arm_momentum_slew": self.arm_momentum_slew,
+            "generalized_jacobian": self.JG_DAMPING is not None,
+        }
+        self._plan_switches = np.array([bool(switches[key]) for key in decision_kernels.SWITCHES])
+        self._plan_memory = np.zeros(5)  # plan_rates' memory, filled from the attributes below each decision
         self.reset()
 
     def reset(self) -> None:
@@ -113,6 +150,7 @@ class CapturePolicy(Policy):
         self._arm_momentum_prev = 0.0
         self._base_accel = 0.0
         self._rel_integral = np.zeros(2)  # terminal_integral: ∫ (target − hand) dt near the target (m·s)
+        self._state: tuple[Reading, np.ndarray] | None = None  # this decision's reading as [θ0, ω0, Θ, Θ̇]
 
     # --- hooks for the variants ---------------------------------------------------------
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
@@ -154,7 +192,6 @@ class CapturePolicy(Policy):
         self.t += self.dt
         q = (r.base_attitude, *r.joint_angles.tolist())
         mass = self.relative_mass_matrix(q)
-        h_theta = mass[0, 1:]
         unsure = self.wait_for_estimate and self.filter.velocity_sigma > VELOCITY_SIGMA_TO_PLAN
         if self.filter.updates < WARMUP_STEPS or unsure:
             return self.control(r, mass, 0.0, np.zeros(2), hold=True)
@@ -184,37 +221,23 @@ class CapturePolicy(Policy):
             self.plan.t_left = t_left  # the committed Θ_bst stays on record while the arm tracks the target
         else:
             self._set_plan(goal, config, point, dexterity, t_left, feasible)
-        rel = p - r.end_effector
-        v_ed = planning.end_effector_velocity(rel, v, t_left, gain)
-        if self.terminal_integral and self.terminal:
-            # PI tracker: the hand's persistent velocity deficit (joint-loop lag, the filter's lag on a turning
-            # target) leaves the 2 s tracker T·δ short of the target; the integral of the gap, taken once the
-            # hand is within TERMINAL_INTEGRAL_BAND_M, removes it.
-            if math.sqrt(float(rel @ rel)) < TERMINAL_INTEGRAL_BAND_M:
-                self._rel_integral = self._rel_integral + rel * self.dt
-            v_ed = v_ed + gain * self._rel_integral / TERMINAL_INTEGRAL_S
-        turn_time = min(t_left, EARLY_TURN_TIME_S) if self.arrive_early else t_left
-        omega0_d = planning.base_rate(goal, r.base_attitude, turn_time, gain) if goal is not None else 0.0
-        self._attitude_error = None if goal is None else wrap_angle(goal - r.base_attitude)
-        if self.base_rate_limit:
-            omega0_d = self.limit_base_rate(omega0_d, mass[0, 0], h_theta)
-        # While tracking (terminal phase) the arm compensates the base's measured rate, not its plan:
-        # what moves the hand off the target then is the base's actual motion.
-        rates = self.plan_joint_rates(r, v_ed, r.base_rate if self.terminal else omega0_d)
-        if self.joint_limit_guard and not self.terminal and float(rates @ (config - r.joint_angles)) < 0.0:
-            # eq 36's straight line would take the arm the long way round, through a ±170° joint limit
-            # (its inverse kinematics wraps through ±180°): move in joint space toward Θ_bst instead —
-            # the straight joint path between two in-limit configurations stays within the limits.
-            rates = gain * (config - r.joint_angles) / t_left
-        if self.arrive_early and not self.terminal:
-            error = config - r.joint_angles  # unwrapped: the straight joint path stays inside ±170°
-            largest = max(abs(e) for e in error.tolist())  # = np.max(np.abs(error)), fewer calls
-            if largest > APPROACH_SWITCH_RAD:
-                rates = gain * self.rate_max * error / largest  # both joints arrive together, as soon as they can
-        rates = planning.limit_joint_rates(rates, self.rate_max, h_theta, self.momentum_max)  # eqs 47–51
-        if self.arm_momentum_slew:
-            rates = self.limit_arm_momentum_change(rates, h_theta)
-        return self.control(r, mass, omega0_d, rates, hold=False)
+        # eqs 36–52 (v_ed, ω0d, Θ̇d within the limits; PI tracking, the joint guard and arrive_early where
+        # switched on): one compiled call, then eq 53's.
+        switches = self._plan_switches
+        switches[0] = self.terminal
+        memory = self._plan_memory
+        memory[0], memory[1] = self._rel_integral.tolist()
+        memory[2], memory[3] = self._rates_prev.tolist()
+        memory[4] = self._omega0_d_prev
+        c1, c2 = config.tolist()
+        omega0_d, error, rate_1, rate_2 = decision_kernels.plan_rates(
+            self._state_array(r), r.end_effector, self.filter.x, mass, math.nan if goal is None else float(goal),
+            c1, c2, t_left, gain, memory, switches, self._plan_constants,
+        )  # fmt: skip
+        self._rel_integral = memory[0:2].copy()
+        self._rates_prev = memory[2:4].copy()
+        self._attitude_error = None if goal is None else error
+        return self.control(r, mass, omega0_d, np.array([rate_1, rate_2]), hold=False)
 
     def limit_base_rate(self, omega0_d: float, h_base: float, h_theta: np.ndarray) -> float:
         """Keep ω0d within what the wheel can store and change per step (with eq 48's safety factor).
@@ -222,29 +245,17 @@ class CapturePolicy(Policy):
         Our addition: the paper bounds the arm's momentum by the wheel's capacity (eq 48); the same
         wheel also bounds the base's planned momentum and, through its torque, how fast either changes.
         """
-        lim = self.knowledge.limits
-        accel = lim.wheel_torque_max / planning.WHEEL_SAFETY_FACTOR / h_base  # rad/s², the wheel's share
-        top = self.momentum_max / h_base
-        if self.knowledge.control_mode == "rate":
-            top = min(top, lim.base_rate_max)  # the most a rate action can ask for: plan the arm for what the base does
-        if self._attitude_error is not None:
-            # Never faster than the wheel can brake to rest at the goal: ω² ≤ 2·α·|Δθ0|.
-            top = min(top, math.sqrt(2.0 * accel * abs(self._attitude_error)))
-        omega0_d = float(min(max(omega0_d, -top), top))
-        step = accel * self.dt
-        return float(min(max(omega0_d, self._omega0_d_prev - step), self._omega0_d_prev + step))
+        error = math.nan if self._attitude_error is None else self._attitude_error
+        return decision_kernels.limited_base_rate(
+            float(omega0_d), float(h_base), self._wheel_torque, self.momentum_max, self._base_rate_top, error,
+            float(self._omega0_d_prev), self.dt,
+        )  # fmt: skip
 
     def limit_arm_momentum_change(self, rates: np.ndarray, h_theta: np.ndarray) -> np.ndarray:
         """Scale Θ̇d so the arm's momentum H_Θ·Θ̇ changes no faster than the wheel can absorb (our addition)."""
-        lim = self.knowledge.limits
-        step = lim.wheel_torque_max / planning.WHEEL_SAFETY_FACTOR * self.dt
-        new, old = float(h_theta @ rates), float(h_theta @ self._rates_prev)
-        if abs(new - old) > step:
-            target = old + math.copysign(step, new - old)
-            # Blend from the previous rates toward the new ones until the momentum step fits.
-            denom = new - old
-            frac = (target - old) / denom if denom != 0.0 else 0.0
-            rates = self._rates_prev + frac * (rates - self._rates_prev)
+        (r1, r2), (p1, p2), (h1, h2) = rates.tolist(), self._rates_prev.tolist(), h_theta.tolist()
+        step = self._wheel_torque * self.dt  # N·m·s: what the wheel absorbs in one step
+        rates = np.array(decision_kernels.slewed_rates(r1, r2, p1, p2, h1, h2, step))
         self._rates_prev = rates.copy()
         return rates
 
@@ -331,9 +342,7 @@ class CapturePolicy(Policy):
     # --- eq 53 with coordination ---------------------------------------------------------
     def control(self, r: Reading, mass: np.ndarray, omega0_d: float, rates_d: np.ndarray, hold: bool) -> np.ndarray:
         """Torques (as a normalized action) that track ω0d and Θ̇d; the arm yields to the wheel's limits."""
-        k = self.knowledge
-        lim = k.limits
-        if k.control_mode == "rate":
+        if self.knowledge.control_mode == "rate":
             return self.rate_action(mass, r.joint_rates, omega0_d, rates_d)
         # §3.6: if the base strays from its plan, the arm yields (slows) until the base recovers.
         if self.uses_wheel and self._planned_attitude is not None and not hold:
@@ -344,45 +353,29 @@ class CapturePolicy(Policy):
                 rates_d = rates_d / excess
                 self.replans += 1
                 self.plan.replans = self.replans
-        # Per joint in Python floats: the same operations as on the 2-vectors, without their calls.
-        angles, planned, measured = r.joint_angles.tolist(), rates_d.tolist(), r.joint_rates.tolist()
-        tau_m = []
-        for j, torque_max in enumerate(self._joint_torque_limits):
-            kd = float(mass[j + 1, j + 1]) / JOINT_TIME_CONSTANT_S
-            joint_d = angles[j] + planned[j] * self.dt  # eq 52
-            tau = JOINT_KP * (joint_d - angles[j]) + kd * (planned[j] - measured[j])
-            tau_m.append(min(max(tau, -torque_max), torque_max))
-        if not self.uses_wheel:
+        # eqs 52, 41 and 53 with the feed-forward and the torque cut: one compiled call.
+        state = self._state_array(r)
+        q = (r.base_attitude, float(state[2]), float(state[3]))
+        if self._dynamics is None or self._dynamics[0] != q:
+            self.relative_mass_matrix(q)
+        _, diff, mm, _ = self._dynamics
+        action, attitude_d = decision_kernels.torque_action(
+            mass, mm, diff, self.model.coupling, state, np.asarray(rates_d, dtype=np.float64), float(omega0_d),
+            self._control_gains, self._torque_limits, self.uses_wheel, self.arm_torque_cut,
+        )  # fmt: skip
+        if self.uses_wheel:
+            self._omega0_d_prev = omega0_d
+            self._planned_attitude = attitude_d
+        else:
             self._planned_attitude = None
-            return np.array([0.0, *(t / m for t, m in zip(tau_m, self._joint_torque_limits, strict=True))])
+        return action
 
-        kd0 = mass[0, 0] / BASE_TIME_CONSTANT_S
-        attitude_d = r.base_attitude + omega0_d * self.dt  # eq 41
-        # The planned base acceleration is not fed forward: differentiating ω0d, which is built from
-        # noisy attitude readings, would inject that noise straight into the wheel.
-        alpha_d = 0.0
-        q = (r.base_attitude, *r.joint_angles)
-        qd = (r.base_rate, *r.joint_rates)
-        pd = BASE_KP * (attitude_d - r.base_attitude) + kd0 * (omega0_d - r.base_rate)
-        # Feed-forward (§3.6): the wheel torque that gives the planned base acceleration despite the arm's torques.
-        ff_none, ff_full = self.wheel_torques_for_base_acceleration(q, qd, ((0.0, 0.0), tau_m), alpha_d)
-        tau_max = lim.wheel_torque_max
-        scale = 1.0
-        if self.arm_torque_cut and abs(pd + ff_full) > tau_max:
-            # Largest s in [0, 1] with |pd + ff_none + s·(ff_full − ff_none)| ≤ τ_max: the arm's torque is cut
-            # to what the wheel can cancel.
-            base, slope = pd + ff_none, ff_full - ff_none
-            if abs(base) >= tau_max or slope == 0.0:
-                scale = 0.0
-            else:
-                bound = math.copysign(tau_max, slope)
-                scale = min(max((bound - base) / slope, 0.0), 1.0)
-        tau_m = [t * scale for t in tau_m]
-        tau_b = pd + ff_none + scale * (ff_full - ff_none)
-        self._omega0_d_prev = omega0_d
-        self._planned_attitude = attitude_d
-        arm = (t / m for t, m in zip(tau_m, self._joint_torque_limits, strict=True))
-        return np.array([min(max(tau_b / tau_max, -1.0), 1.0), *arm])
+    def _state_array(self, r: Reading) -> np.ndarray:
+        """[θ0, ω0, θ1, θ2, θ̇1, θ̇2] of ``r``, built once per reading."""
+        if self._state is None or self._state[0] is not r:
+            (a1, a2), (w1, w2) = r.joint_angles.tolist(), r.joint_rates.tolist()
+            self._state = (r, np.array([r.base_attitude, r.base_rate, a1, a2, w1, w2]))
+        return self._state[1]
 
     # --- the model's dynamics, once per decision ---------------------------------------------
     def relative_mass_matrix(self, q: tuple[float, float, float]) -> np.ndarray:

@@ -21,12 +21,13 @@ import numpy as np
 
 from spacecapture_env.kinematics import VirtualManipulator, line_chord
 
-from . import kernels
+from . import decision_kernels, kernels
 
 CHORD_POINTS = 100  # N of eq 29 (the paper's value)
 TIE_BAND = 0.001  # chord points within 0.1 % of the best dexterity count as tied
 GAP_TIE_REL = 1e-12  # joint-space gaps this near (relative) are too near to order: numpy's argmin decides
 ADMISSIBLE_BLOCK = 8  # chord points tested at a time against an admissibility check
+CHORD_SHRINK = 1.0 - 1e-9  # the grid's endpoints strictly inside the CWS (IK of a boundary point is singular)
 
 
 @dataclasses.dataclass(eq=False)
@@ -339,7 +340,6 @@ def chord_candidates(
     # The grid spans the whole chord, fixed in space as the target moves along it; points the target
     # reaches before ``earliest_s`` are masked out rather than the grid re-spread over what is left,
     # which would slide every point forward each step.
-    shrink = 1.0 - 1e-9  # keep the endpoints strictly inside the CWS (IK of a boundary point is singular)
     (d_x, d_y), (p_x, p_y) = direction.tolist(), point.tolist()
     # θ2 = ±arccos(·) lies in [0, π] (elbow up) or [−π, 0]: a limit beyond that side cannot drop a point.
     test_t2_min = elbow_sign < 0 or joint_min[1] > 0.0
@@ -348,7 +348,7 @@ def chord_candidates(
         float(s_lo),
         float(s_hi),
         int(n_points),
-        shrink,
+        CHORD_SHRINK,
         d_x,
         d_y,
         p_x,
@@ -367,3 +367,37 @@ def chord_candidates(
         test_t2_max,
     )
     return ChordCandidates(speed, s_values, points, t1, t2, ok, dexterity)
+
+
+def best_unchecked_capture(
+    vm: VirtualManipulator,
+    base_attitude: float,
+    point: np.ndarray,
+    velocity: np.ndarray,
+    elbow_sign: float,
+    joint_min: tuple[float, float],
+    joint_max: tuple[float, float],
+    n_points: int = CHORD_POINTS,
+    earliest_s: float = 0.0,
+    prefer: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, float, float, int] | None:
+    """``chord_candidates(...).best(earliest_s, prefer)`` — no admissibility check — in one compiled call.
+
+    For a decision that asks its chord a single question (attitude-hold, cpc-paper): the grid is not
+    kept.  Where the kernel cannot call a tie (``kernels.UNSURE``) the ranked search answers.
+    """
+    has_prefer = prefer is not None
+    p1, p2 = (float(prefer[0]), float(prefer[1])) if has_prefer else (0.0, 0.0)
+    (p_x, p_y), (v_x, v_y) = point.tolist(), velocity.tolist()
+    i, feasible, t1, t2, x, y, dexterity, time_to_point = decision_kernels.best_on_chord(
+        float(vm.b0_hat), float(vm.L1_hat), float(vm.L2_hat), float(base_attitude), p_x, p_y, v_x, v_y,
+        bool(elbow_sign < 0), float(joint_min[0]), float(joint_max[0]), float(joint_min[1]), float(joint_max[1]),
+        bool(elbow_sign < 0 or joint_min[1] > 0.0), bool(elbow_sign >= 0 or joint_max[1] < 0.0),
+        int(n_points), CHORD_SHRINK, max(earliest_s, 0.0), has_prefer, p1, p2, TIE_BAND, 2.0 * GAP_TIE_REL,
+    )  # fmt: skip
+    if i >= 0:
+        return np.array([t1, t2]), np.array([x, y]), dexterity, time_to_point, feasible
+    if i == kernels.UNSURE:
+        candidates = chord_candidates(vm, base_attitude, point, velocity, elbow_sign, joint_min, joint_max, n_points)
+        return None if candidates is None else candidates.best(earliest_s, prefer)
+    return None  # no chord, or no feasible point on it

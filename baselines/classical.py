@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import planning
+from . import chord, decision_kernels, planning
 from .capture import CaptureChoice, CapturePolicy
 from .robot_model import Reading
 
@@ -27,7 +27,7 @@ class AttitudeHoldPolicy(CapturePolicy):
     def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
         lim = self.knowledge.limits
         elbow = 1.0 if r.joint_angles[1] >= 0 else -1.0
-        return planning.best_capture_configuration(
+        return chord.best_unchecked_capture(  # one question of the chord: compiled whole
             self.vm,
             attitude,
             p,
@@ -65,16 +65,13 @@ class GJMPolicy(CapturePolicy):
         """Θ̇d = J_gᵀ (J_g J_gᵀ + λ² I)⁻¹ v_ed, damped least squares on the generalized Jacobian.
 
         J_g = Ĵ_m2 − Ĵ_b2 H_Θ / H_b is the model's ``generalized_jacobian``, built from this decision's
-        locked inertia (the policy's mass matrix, already computed) and the 2×2 solve written out.
+        locked inertia (the policy's mass matrix, already computed); one compiled call
+        (:func:`baselines.decision_kernels.generalized_joint_rates`, the 2×2 solve written out).
         """
         q = (r.base_attitude, *r.joint_angles.tolist())
         h_b, h1, h2 = self.decision_mass_matrix(q)[0].tolist()
-        (jb0, jb1), ((m00, m01), (m10, m11)) = (a.tolist() for a in self.vm.jacobians(q[0], q[1:]))
-        g00, g01 = m00 - jb0 * h1 / h_b, m01 - jb0 * h2 / h_b
-        g10, g11 = m10 - jb1 * h1 / h_b, m11 - jb1 * h2 / h_b
-        lam2 = self.JG_DAMPING**2
-        a00, a01, a11 = g00 * g00 + g01 * g01 + lam2, g00 * g10 + g01 * g11, g10 * g10 + g11 * g11 + lam2
-        vx, vy = v_ed.tolist()
-        det = a00 * a11 - a01 * a01
-        y0, y1 = (a11 * vx - a01 * vy) / det, (a00 * vy - a01 * vx) / det
-        return np.array([g00 * y0 + g10 * y1, g01 * y0 + g11 * y1])
+        vm, (v_x, v_y) = self.vm, v_ed.tolist()
+        rates = decision_kernels.generalized_joint_rates(
+            vm.b0_hat, vm.L1_hat, vm.L2_hat, q[0], q[1], q[2], h_b, h1, h2, v_x, v_y, self.JG_DAMPING**2
+        )
+        return np.array(rates)

@@ -151,6 +151,9 @@ class CPCPolicy(CapturePolicy):
         if self.collision_aware:
             checks.append(self.contact_check(r, p, v, attitude, in_limit))
         admissible = _all_of(checks)
+        if admissible is None and not self.reach_in_time:  # one question of the chord: compiled whole
+            answer = chord.best_unchecked_capture(*args, prefer=prefer)
+            return answer, False, answer is not None
         # One chord grid (inverse kinematics, D) per decision; every question below is asked of it, and
         # each point's admissibility is computed at most once.
         candidates = chord.chord_candidates(*args)

@@ -15,6 +15,7 @@ import numpy as np
 from spacecapture_env.kinematics import VirtualManipulator, wrap_angle
 from spacecapture_env.kinematics import line_chord as line_chord
 
+from . import decision_kernels
 from .chord import ADMISSIBLE_BLOCK as ADMISSIBLE_BLOCK
 from .chord import CHORD_POINTS, chord_candidates
 from .chord import TIE_BAND as TIE_BAND
@@ -137,25 +138,21 @@ def joint_rates(
     v_ed: np.ndarray,
     omega0_d: float,
 ) -> np.ndarray:
-    """Θ̇d = (⁰Ĵ_m2)⁻¹_damped·[⁰v_ed − ⁰Ĵ_b2·ω0d] (eqs 42–46, 50 with the errata fixed)."""
-    # Ĵ_b2 = [−p_e,y, p_e,x] (vm.jacobians), p_e from eq 14 as vm.end_effector computes it.
-    phi1 = base_attitude + joint_angles[0]
-    phi2 = phi1 + joint_angles[1]
-    b0, l1, l2 = vm.b0_hat, vm.L1_hat, vm.L2_hat
-    p_x = b0 * math.cos(base_attitude) + l1 * math.cos(phi1) + l2 * math.cos(phi2)
-    p_y = b0 * math.sin(base_attitude) + l1 * math.sin(phi1) + l2 * math.sin(phi2)
-    c, s = math.cos(base_attitude), math.sin(base_attitude)
-    inertial_x = v_ed[0] - -p_y * omega0_d
-    inertial_y = v_ed[1] - p_x * omega0_d
-    in_x, in_y = c * inertial_x + s * inertial_y, -s * inertial_x + c * inertial_y
-    damping = damped_reciprocal_damping(math.sin(float(joint_angles[1])))
-    scale, ((a, b), (c2, d)) = vm.base_frame_inverse_factors(joint_angles, damping)  # applied in Python floats
-    return np.array([scale * (a * in_x + b * in_y), scale * (c2 * in_x + d * in_y)])
+    """Θ̇d = (⁰Ĵ_m2)⁻¹_damped·[⁰v_ed − ⁰Ĵ_b2·ω0d] (eqs 42–46, 50 with the errata fixed).
+
+    Ĵ_b2 = [−p_e,y, p_e,x] with p_e from eq 14, and the damped reciprocal of
+    :func:`damped_reciprocal_damping` applied to ``vm.base_frame_inverse_factors``' matrix, in one compiled
+    call (:func:`baselines.decision_kernels.virtual_joint_rates`).
+    """
+    (t1, t2), (v_x, v_y) = np.asarray(joint_angles, dtype=float).tolist(), np.asarray(v_ed, dtype=float).tolist()
+    rates = decision_kernels.virtual_joint_rates(
+        vm.b0_hat, vm.L1_hat, vm.L2_hat, float(base_attitude), t1, t2, v_x, v_y, float(omega0_d),
+        SINGULARITY_BAND, SINGULARITY_DAMPING,
+    )  # fmt: skip
+    return np.array(rates)
 
 
 def limit_joint_rates(rates: np.ndarray, rate_max: float, h_theta: np.ndarray, momentum_max: float) -> np.ndarray:
     """Scale Θ̇d down to Θ̇_Limit = min(Θ̇_max, L_max/‖H_Θ‖) when larger (eqs 47–51)."""
-    h_norm = math.sqrt(float(h_theta @ h_theta))  # np.linalg.norm: the same dot product
-    limit = min(rate_max, momentum_max / h_norm) if h_norm > 0 else rate_max
-    norm = math.sqrt(float(rates @ rates))
-    return rates * (limit / norm) if norm > limit else rates
+    (r1, r2), (h1, h2) = np.asarray(rates, dtype=float).tolist(), np.asarray(h_theta, dtype=float).tolist()
+    return np.array(decision_kernels.limited_joint_rates(r1, r2, float(rate_max), h1, h2, float(momentum_max)))

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import spacecapture_env  # noqa: F401  (registers the ids)
-from baselines import POLICIES, RobotKnowledge, make_policy, planning
+from baselines import POLICIES, RobotKnowledge, decision_kernels, make_policy, planning
 from baselines.policies import WARMUP_STEPS, CPCPolicy
 from spacecapture_env.dynamics import FreeFloatingModel
 from spacecapture_env.estimation import TargetKalmanFilter
@@ -349,18 +349,32 @@ def _run_episode(env, policy, seed, record=None, options=None, max_steps=None):
 
 @pytest.fixture(scope="module")
 def paper_runs():
-    """cpc on SpaceCapture-Paper-v1, seeds 0–2, with every planned Θ̇d (eqs 47–51's output) recorded."""
+    """cpc on SpaceCapture-Paper-v1, seeds 0–2, with every planned Θ̇d (eqs 47–51's output) recorded.
+
+    The rates of a decision with a capture point come from the compiled plan (``decision_kernels.plan_rates``,
+    eqs 47–51 then the arm-momentum slew); those of a decision without one from ``planning.limit_joint_rates``.
+    """
     planned = []
     original = planning.limit_joint_rates
+    original_plan = decision_kernels.plan_rates
+    rate_max_at = decision_kernels.CONSTANTS.index("joint_rate_max")
+    momentum_max_at = decision_kernels.CONSTANTS.index("momentum_max")
 
     def spy(rates, rate_max, h_theta, momentum_max):
         out = original(rates, rate_max, h_theta, momentum_max)
         planned.append((out.copy(), np.array(h_theta), rate_max, momentum_max))
         return out
 
+    def plan_spy(state, end_effector, target, mass, *args):
+        out = original_plan(state, end_effector, target, mass, *args)
+        constants = args[-1]
+        planned.append((np.array(out[2:]), mass[0, 1:].copy(), constants[rate_max_at], constants[momentum_max_at]))
+        return out
+
     runs = {}
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(planning, "limit_joint_rates", spy)
+        mp.setattr(decision_kernels, "plan_rates", plan_spy)
         for seed in (0, 1, 2):
             env = _make_paper_env()
             policy = make_policy("cpc", env)
