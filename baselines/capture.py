@@ -372,6 +372,8 @@ class CapturePolicy(Policy):
 
     def _state_array(self, r: Reading) -> np.ndarray:
         """[θ0, ω0, θ1, θ2, θ̇1, θ̇2] of ``r``, built once per reading."""
+        if r.values is not None:
+            return r.values[:6]  # decode's own array leads with them
         if self._state is None or self._state[0] is not r:
             (a1, a2), (w1, w2) = r.joint_angles.tolist(), r.joint_rates.tolist()
             self._state = (r, np.array([r.base_attitude, r.base_rate, a1, a2, w1, w2]))

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import chord, decision_kernels, planning
+from . import chord, decision_kernels
 from .capture import CaptureChoice, CapturePolicy
 from .robot_model import Reading
 
@@ -51,15 +51,11 @@ class GJMPolicy(CapturePolicy):
 
     def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
         # Aim inside the GWS, reachable whatever the base turns to; else at the path's closest point to the CoM.
-        speed = float(np.linalg.norm(v))
-        if speed < 1e-9:
+        (p_x, p_y), (v_x, v_y) = p.tolist(), v.tolist()
+        found, x, y, time_to_point = decision_kernels.gws_aim(p_x, p_y, v_x, v_y, self.vm.gws_radius)
+        if not found:
             return None
-        d = v / speed
-        chord = planning.line_chord(p, d, (0.0, 0.0), self.vm.gws_radius)
-        s = 0.5 * (chord[0] + chord[1]) if chord is not None else -float(p @ d)
-        s = max(s, 0.0)
-        point = p + d * s
-        return np.array(r.joint_angles), point, 0.0, s / speed, 1
+        return np.array(r.joint_angles), np.array([x, y]), 0.0, time_to_point, 1
 
     def plan_joint_rates(self, r: Reading, v_ed: np.ndarray, omega0_d: float) -> np.ndarray:
         """Θ̇d = J_gᵀ (J_g J_gᵀ + λ² I)⁻¹ v_ed, damped least squares on the generalized Jacobian.

@@ -364,3 +364,25 @@ def plan_rates(
         rate_1, rate_2 = slewed_rates(rate_1, rate_2, memory[2], memory[3], mass[0, 1], mass[0, 2], wheel_torque * dt)
         memory[2], memory[3] = rate_1, rate_2
     return omega0_d, error, rate_1, rate_2
+
+
+@njit(cache=True, error_model="numpy")
+def gws_aim(p_x: float, p_y: float, v_x: float, v_y: float, radius: float) -> tuple[bool, float, float, float]:
+    """gjm's aim point: (found, x, y (m), time to it (s)) — the middle of the line's chord with the GWS
+    (``radius``, m, centred on the CoM), else the line's point nearest the CoM; never behind the target.
+    Not found: the target is at rest."""
+    speed = math.sqrt(v_x * v_x + v_y * v_y)  # = np.linalg.norm
+    if speed < 1e-9:
+        return False, 0.0, 0.0, 0.0
+    d_x, d_y = v_x / speed, v_y / speed
+    # kinematics.line_chord about the origin, its dot products written out
+    a = d_x * d_x + d_y * d_y
+    b = p_x * d_x + p_y * d_y
+    disc = b * b - a * ((p_x * p_x + p_y * p_y) - radius * radius)
+    if a != 0.0 and disc >= 0.0:
+        root = math.sqrt(disc)
+        s = 0.5 * ((-b - root) / a + (-b + root) / a)
+    else:
+        s = -b
+    s = _py_max(s, 0.0)
+    return True, p_x + d_x * s, p_y + d_y * s, s / speed

@@ -28,11 +28,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from .kinematics import VirtualManipulator
+from .sensors import OBSERVATION_SIZE
 
 DEFAULT_ACCEL_NOISE = 2e-4  # m/s² (white acceleration spectral level, per axis)
 VELOCITY_SIGMA_FLOOR = 1e-6  # m/s: keeps log10 finite for a noise-free camera
@@ -78,6 +80,17 @@ def _kalman_step(
     return state, posterior
 
 
+@njit(cache=True, error_model="numpy")
+def _kalman_update(
+    f: np.ndarray, q: np.ndarray, x: np.ndarray, p: np.ndarray, z: np.ndarray, camera_var: float, angle_var: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_kalman_step` with the reading's variance: the camera's plus three angle errors, each times a
+    lever arm ≲ |z| from the CoM."""
+    z0, z1 = z[0], z[1]
+    r_var = camera_var + 3.0 * angle_var * (z0 * z0 + z1 * z1)
+    return _kalman_step(f, q, x, p, z0, z1, r_var)
+
+
 class TargetKalmanFilter:
     """Constant-velocity Kalman filter, state [x, y, vx, vy] (m, m/s)."""
 
@@ -104,15 +117,15 @@ class TargetKalmanFilter:
 
     def update(self, measured_position: np.ndarray) -> None:
         """Predict one period ahead and fuse a new position measurement (m)."""
-        z = np.asarray(measured_position, dtype=float)
-        # Three angle errors, each times a lever arm ≲ |z| from the CoM.
-        r_var = self.camera_var + 3.0 * self.angle_var * float(z @ z)
+        z = np.asarray(measured_position, dtype=np.float64)
         if self.x is None:
+            # Three angle errors, each times a lever arm ≲ |z| from the CoM.
+            r_var = self.camera_var + 3.0 * self.angle_var * float(z @ z)
             self.x = np.array([z[0], z[1], 0.0, 0.0])
             self.P = np.diag([r_var, r_var, 0.1**2, 0.1**2])  # speeds up to ~0.1 m/s a priori
             self.updates = 1
             return
-        self.x, self.P = _kalman_step(self.F, self.Q, self.x, self.P, float(z[0]), float(z[1]), r_var)
+        self.x, self.P = _kalman_update(self.F, self.Q, self.x, self.P, z, self.camera_var, self.angle_var)
         self.updates += 1
 
     @property
@@ -129,9 +142,12 @@ class TargetKalmanFilter:
         return math.sqrt(max(self.P[2, 2], self.P[3, 3]))
 
 
-@dataclasses.dataclass(frozen=True)
-class Reading:
-    """One decoded observation (SI units, inertial frame at the system CoM)."""
+class Reading(NamedTuple):
+    """One decoded observation (SI units, inertial frame at the system CoM); immutable.
+
+    A named tuple, not a frozen dataclass: one is built every decision, and a frozen dataclass's
+    ``__init__`` costs several times a tuple's.
+    """
 
     base_attitude: float
     base_rate: float
@@ -140,20 +156,45 @@ class Reading:
     wheel_momentum: float
     end_effector: np.ndarray  # from the robot's own kinematics (eq 14)
     target_position: np.ndarray  # camera reading mapped to the inertial frame
+    # decode's entries as one array, [θ0, ω0, θ1, θ2, θ̇1, θ̇2, h_w, p_e, target] (the vectors above are its
+    # views), or None for a reading built field by field
+    values: np.ndarray | None = None
+
+
+@njit(cache=True, error_model="numpy")
+def _decoded(o: np.ndarray, b0: float, l1: float, l2: float, wheel_momentum_max: float) -> np.ndarray:
+    """[θ0, ω0, θ1, θ2, θ̇1, θ̇2, h_w, p_e (2), target (2)] of :func:`decode`, compiled.
+
+    The angles from their (cos, sin) pairs (libm's atan2, as Python's math), p_e by
+    ``VirtualManipulator.end_effector``'s operations (eq 14), the camera reading rotated by the hand's
+    measured angle θ0 + θ1 + θ2.
+    """
+    th0 = math.atan2(o[1], o[0])
+    th1 = math.atan2(o[4], o[3])
+    th2 = math.atan2(o[6], o[5])
+    phi1 = th0 + th1
+    phi2 = phi1 + th2
+    ee_x = b0 * math.cos(th0) + l1 * math.cos(phi1) + l2 * math.cos(phi2)
+    ee_y = b0 * math.sin(th0) + l1 * math.sin(phi1) + l2 * math.sin(phi2)
+    hand = th0 + th1 + th2
+    c, s = math.cos(hand), math.sin(hand)
+    out = np.empty(11)
+    out[0], out[1], out[2], out[3], out[4], out[5] = th0, o[2], th1, th2, o[7], o[8]
+    out[6] = o[9] * wheel_momentum_max
+    out[7], out[8] = ee_x, ee_y
+    out[9], out[10] = ee_x + (c * o[10] - s * o[11]), ee_y + (s * o[10] + c * o[11])
+    return out
 
 
 def decode(obs: np.ndarray, vm: VirtualManipulator, wheel_momentum_max: float) -> Reading:
     """Measured state from a 12-entry observation (see the env's Observation Space table)."""
-    o = np.asarray(obs, dtype=float).tolist()  # Python floats: the same operations, fewer calls
-    th0 = math.atan2(o[1], o[0])
-    th1 = math.atan2(o[4], o[3])
-    th2 = math.atan2(o[6], o[5])
-    ee = vm.end_effector(th0, (th1, th2))
-    ee_x, ee_y = ee.tolist()
-    hand = th0 + th1 + th2
-    c, s = math.cos(hand), math.sin(hand)
-    target = np.array([ee_x + (c * o[10] - s * o[11]), ee_y + (s * o[10] + c * o[11])])
-    return Reading(th0, o[2], np.array([th1, th2]), np.array(o[7:9]), o[9] * wheel_momentum_max, ee, target)
+    o = np.asarray(obs, dtype=np.float64)
+    if o.shape != (OBSERVATION_SIZE,):
+        raise ValueError(f"observation must have shape ({OBSERVATION_SIZE},), got {o.shape}")
+    out = _decoded(o, vm.b0_hat, vm.L1_hat, vm.L2_hat, float(wheel_momentum_max))
+    th0, rate, _, _, _, _, wheel = out[:7].tolist()
+    # The vectors are views of one array: a reading is read, never written.
+    return Reading(th0, rate, out[2:4], out[4:6], wheel, out[7:9], out[9:11], out)
 
 
 ESTIMATE_NAMES = (

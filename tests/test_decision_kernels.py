@@ -17,7 +17,7 @@ import pytest
 import spacecapture_env  # noqa: F401  (registers the ids)
 from baselines import chord, decision_kernels, kernels, make_policy, planning
 from spacecapture_env.dynamics import FreeFloatingModel
-from spacecapture_env.estimation import Reading
+from spacecapture_env.estimation import Reading, decode
 from spacecapture_env.kinematics import VirtualManipulator, wrap_angle
 from spacecapture_env.params import ActuatorLimits, RobotParams
 
@@ -307,3 +307,52 @@ def test_one_question_chord_search_is_the_ranked_search(robot):
             assert got[1].tolist() == expected[1].tolist()
             assert got[2:] == expected[2:]
     assert answered > SAMPLES  # most lines meet the CWS: the comparison is not vacuous
+
+
+def reference_decode(obs, vm, wheel_momentum_max):
+    """estimation.decode as it was in Python: (θ0, ω0, Θ, Θ̇, h_w, p_e, target)."""
+    o = np.asarray(obs, dtype=float).tolist()
+    th0, th1, th2 = math.atan2(o[1], o[0]), math.atan2(o[4], o[3]), math.atan2(o[6], o[5])
+    ee_x, ee_y = vm.end_effector(th0, (th1, th2)).tolist()
+    hand = th0 + th1 + th2
+    c, s = math.cos(hand), math.sin(hand)
+    target = [ee_x + (c * o[10] - s * o[11]), ee_y + (s * o[10] + c * o[11])]
+    return [th0, o[2], th1, th2, o[7], o[8], o[9] * wheel_momentum_max, ee_x, ee_y, *target]
+
+
+def reference_gws_aim(p, v, radius):
+    speed = float(np.linalg.norm(v))
+    if speed < 1e-9:
+        return None
+    d = v / speed
+    chord_s = planning.line_chord(p, d, (0.0, 0.0), radius)
+    s = 0.5 * (chord_s[0] + chord_s[1]) if chord_s is not None else -float(p @ d)
+    s = max(s, 0.0)
+    return (p + d * s).tolist(), s / speed
+
+
+def test_decode_and_gjm_aim_are_the_python_ones(robot):
+    vm, _, limits = robot
+    rng = np.random.default_rng(9)
+    radius = vm.gws_radius
+    misses = 0
+    for _ in range(SAMPLES * 3):
+        angles = rng.uniform(-math.pi, math.pi, 3)
+        obs = np.concatenate([[math.cos(angles[0]), math.sin(angles[0])], rng.normal(0, 0.1, 1),
+                              [math.cos(angles[1]), math.sin(angles[1]), math.cos(angles[2]), math.sin(angles[2])],
+                              rng.normal(0, 0.1, 3), rng.normal(0, 1.5, 2)]).astype(np.float32)  # fmt: skip
+        r = decode(obs, vm, limits.wheel_momentum_max)
+        expected = reference_decode(obs, vm, limits.wheel_momentum_max)
+        got = [r.base_attitude, r.base_rate, *r.joint_angles.tolist(), *r.joint_rates.tolist(), r.wheel_momentum,
+               *r.end_effector.tolist(), *r.target_position.tolist()]  # fmt: skip
+        assert got == expected
+        p, v = rng.normal(0, 2.0, 2), rng.normal(0, 0.05, 2) * rng.choice([1.0, 1e-12])
+        expected = reference_gws_aim(p, v, radius)
+        found, x, y, time_to_point = decision_kernels.gws_aim(*p.tolist(), *v.tolist(), radius)
+        assert found == (expected is not None)
+        if found:
+            assert ([x, y], time_to_point) == expected
+            misses += planning.line_chord(p, v, (0.0, 0.0), radius) is None
+    assert misses > 10  # lines that miss the GWS take the nearest point: both branches are compared
+    with pytest.raises(ValueError, match="shape"):
+        decode(np.zeros(11), vm, limits.wheel_momentum_max)
