@@ -20,7 +20,7 @@ from spacecapture_env.estimation import TargetKalmanFilter
 from spacecapture_env.kinematics import wrap_angle
 from spacecapture_env.robot import BASE_RATE_TIME_CONSTANT_S
 
-from . import clearance, decision_kernels, kernels, planning
+from . import chord, clearance, compiled_decision, decision_kernels, kernels, planning
 from .planning import Plan
 from .policy_base import Policy
 from .robot_model import Reading, RobotKnowledge, decode
@@ -83,6 +83,9 @@ class CapturePolicy(Policy):
     terminal_integral = False  # integral action in the terminal tracker (cpc's switch)
     # m: None, Θ̇d from the virtual manipulator (eqs 42–46); a length λ, gjm's damped generalized-Jacobian solve
     JG_DAMPING: float | None = None
+    # The compiled decision's kind (baselines.compiled_decision: HOLD_ATTITUDE, RENDEZVOUS, GWS_AIM) for a
+    # variant whose attitude goal and capture point it has; None: the Python decision only.
+    compiled_law: int | None = None
 
     def __init__(self, knowledge: RobotKnowledge) -> None:
         super().__init__(knowledge)
@@ -133,6 +136,39 @@ class CapturePolicy(Policy):
         }
         self._plan_switches = np.array([bool(switches[key]) for key in decision_kernels.SWITCHES])
         self._plan_memory = np.zeros(5)  # plan_rates' memory, filled from the attributes below each decision
+        self._plan_config = np.full(2, math.nan)  # the compiled decision's copy of the previous Θ_bst
+        (t1_min, t2_min), (t1_max, t2_max) = lim.joint_angle_min, lim.joint_angle_max
+        self._decision_flags, self._decision_numbers = compiled_decision.pack(
+            flags={
+                "wait_for_estimate": self.wait_for_estimate,
+                "tie_to_previous_plan": self.tie_to_previous_plan,
+                "terminal_tracking": self.terminal_tracking,
+                "uses_wheel": self.uses_wheel,
+                "arm_torque_cut": self.arm_torque_cut,
+            },
+            numbers={
+                "warmup_steps": WARMUP_STEPS,
+                "velocity_sigma_to_plan": VELOCITY_SIGMA_TO_PLAN,
+                "t_left_floor_s": planning.T_LEFT_FLOOR_S,
+                "no_point_t_left_s": NO_POINT_T_LEFT_S,
+                "ramp_time_s": planning.RAMP_TIME_S,
+                "hold_band_attitude_deg": HOLD_BAND_DEG[0],
+                "hold_band_rate_deg_s": HOLD_BAND_DEG[1],
+                "classify_samples": _CLASSIFY_SAMPLES,
+                "classify_step_s": CLASSIFY_STEP_S,
+                **dict(zip(("gws_radius", "cws_radius", "rws_radius"), self._workspace_radii, strict=True)),
+                "joint_1_min": t1_min,
+                "joint_1_max": t1_max,
+                "joint_2_min": t2_min,
+                "joint_2_max": t2_max,
+                "chord_points": chord.CHORD_POINTS,
+                "chord_shrink": chord.CHORD_SHRINK,
+                "tie_band": chord.TIE_BAND,
+                "unsure_gap": chord.UNSURE_GAP_REL,
+            },
+        )
+        # The compiled decision serves torque mode only (rate mode's action is rate_action's, in Python).
+        self.compiled_kind = self.compiled_law if k.control_mode == "torque" and self.compiled_decision_fits() else None
         self.reset()
 
     def reset(self) -> None:
@@ -153,6 +189,10 @@ class CapturePolicy(Policy):
         self._state: tuple[Reading, np.ndarray] | None = None  # this decision's reading as [θ0, ω0, Θ, Θ̇]
 
     # --- hooks for the variants ---------------------------------------------------------
+    def compiled_decision_fits(self) -> bool:
+        """Whether this instance's switches are all ones :func:`baselines.compiled_decision.decide` has."""
+        return True
+
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
         """Base attitude to capture at (rad), or None for no attitude control."""
         raise NotImplementedError
@@ -192,6 +232,10 @@ class CapturePolicy(Policy):
         self.t += self.dt
         q = (r.base_attitude, *r.joint_angles.tolist())
         mass = self.relative_mass_matrix(q)
+        if self.compiled_kind is not None:
+            action = compiled_decision.fast_act(self, r, mass)
+            if action is not None:
+                return action  # else a question only the Python decision below can call
         unsure = self.wait_for_estimate and self.filter.velocity_sigma > VELOCITY_SIGMA_TO_PLAN
         if self.filter.updates < WARMUP_STEPS or unsure:
             return self.control(r, mass, 0.0, np.zeros(2), hold=True)
@@ -266,24 +310,11 @@ class CapturePolicy(Policy):
         decided from the few samples nearest the line's closest approach (the distance is convex
         along the line); only a sample within 1e-9 m of a workspace's edge sends it to the full test.
         """
-        p0, p1, v0, v1 = float(p[0]), float(p[1]), float(v[0]), float(v[1])
-        gws, cws, rws = self._workspace_radii
-        inside = clearance.samples_within_circle(p0, p1, v0, v1, 0.0, 0.0, gws, _CLASSIFY_SAMPLES, CLASSIFY_STEP_S)
-        if inside is None:
-            return self._classify_all_samples(p, v, attitude)
-        if inside:
-            return "A"
-        b0 = self.vm.b0_hat
-        c0, c1 = b0 * math.cos(attitude), b0 * math.sin(attitude)
-        inside = clearance.samples_within_circle(p0, p1, v0, v1, c0, c1, cws, _CLASSIFY_SAMPLES, CLASSIFY_STEP_S)
-        if inside is None:
-            return self._classify_all_samples(p, v, attitude)
-        if inside:
-            return "B"
-        inside = clearance.samples_within_circle(p0, p1, v0, v1, 0.0, 0.0, rws, _CLASSIFY_SAMPLES, CLASSIFY_STEP_S)
-        if inside is None:
-            return self._classify_all_samples(p, v, attitude)
-        return "C" if inside else "D"
+        (p0, p1), (v0, v1) = p.tolist(), v.tolist()
+        case = clearance.capture_case(
+            p0, p1, v0, v1, float(attitude), self.vm.b0_hat, self._workspace_radii, _CLASSIFY_SAMPLES, CLASSIFY_STEP_S
+        )
+        return self._classify_all_samples(p, v, attitude) if case == kernels.UNSURE else clearance.CASES[case]
 
     def _classify_all_samples(self, p: np.ndarray, v: np.ndarray, attitude: float) -> str:
         return self.vm.classify_points(p[None, :] + _CLASSIFY_TIMES[:, None] * v[None, :], attitude)

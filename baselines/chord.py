@@ -26,6 +26,8 @@ from . import decision_kernels, kernels
 CHORD_POINTS = 100  # N of eq 29 (the paper's value)
 TIE_BAND = 0.001  # chord points within 0.1 % of the best dexterity count as tied
 GAP_TIE_REL = 1e-12  # joint-space gaps this near (relative) are too near to order: numpy's argmin decides
+# the compiled search hands back gaps within twice that (libm's and CPython's hypot may differ in the last bit)
+UNSURE_GAP_REL = 2.0 * GAP_TIE_REL
 ADMISSIBLE_BLOCK = 8  # chord points tested at a time against an admissibility check
 CHORD_SHRINK = 1.0 - 1e-9  # the grid's endpoints strictly inside the CWS (IK of a boundary point is singular)
 
@@ -105,7 +107,7 @@ class ChordCandidates:
         p1, p2 = (float(prefer[0]), float(prefer[1])) if has_prefer else (0.0, 0.0)
         i, feasible = kernels.best_unchecked(
             self.s_values, self.ok, self.dexterity, self.t1, self.t2, reach_s, has_prefer, p1, p2, TIE_BAND,
-            2.0 * GAP_TIE_REL,
+            UNSURE_GAP_REL,
         )  # fmt: skip
         if i == kernels.UNSURE:
             return kernels.UNSURE
@@ -393,7 +395,7 @@ def best_unchecked_capture(
         float(vm.b0_hat), float(vm.L1_hat), float(vm.L2_hat), float(base_attitude), p_x, p_y, v_x, v_y,
         bool(elbow_sign < 0), float(joint_min[0]), float(joint_max[0]), float(joint_min[1]), float(joint_max[1]),
         bool(elbow_sign < 0 or joint_min[1] > 0.0), bool(elbow_sign >= 0 or joint_max[1] < 0.0),
-        int(n_points), CHORD_SHRINK, max(earliest_s, 0.0), has_prefer, p1, p2, TIE_BAND, 2.0 * GAP_TIE_REL,
+        int(n_points), CHORD_SHRINK, max(earliest_s, 0.0), has_prefer, p1, p2, TIE_BAND, UNSURE_GAP_REL,
     )  # fmt: skip
     if i >= 0:
         return np.array([t1, t2]), np.array([x, y]), dexterity, time_to_point, feasible

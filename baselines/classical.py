@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import chord, decision_kernels
+from . import chord, compiled_decision, decision_kernels
 from .capture import CaptureChoice, CapturePolicy
 from .robot_model import Reading
 
@@ -20,6 +20,7 @@ class AttitudeHoldPolicy(CapturePolicy):
     """Wheel holds the initial attitude; resolved-rate arm control in that fixed CWS."""
 
     name = "attitude-hold"
+    compiled_law = compiled_decision.HOLD_ATTITUDE
 
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
         return self.initial_attitude
@@ -44,6 +45,7 @@ class GJMPolicy(CapturePolicy):
 
     name = "gjm"
     uses_wheel = False
+    compiled_law = compiled_decision.GWS_AIM
     JG_DAMPING = 0.05  # m: damped least squares on J_g near singularity
 
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:

@@ -14,12 +14,39 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from spacecapture_env.dynamics import FreeFloatingModel
 
 from . import kernels
 
 EDGE_MARGIN_M = 1e-9  # a sampled distance this near a threshold is measured the long way (exactly as before)
+
+
+@njit(cache=True, error_model="numpy")
+def _samples_within(
+    p0: float, p1: float, v0: float, v1: float, c0: float, c1: float, radius: float, n: int, step: float
+) -> int:
+    """:func:`samples_within_circle` compiled: 1 within, 0 not, ``kernels.UNSURE`` for None.
+
+    Its ``math.hypot`` is libm's, which may differ from CPython's in the last bit; a distance that near
+    the radius is within :data:`EDGE_MARGIN_M` of it and handed back, so the verdicts are the same.
+    """
+    a = v0 * v0 + v1 * v1
+    if not a > 1e-12:
+        return kernels.UNSURE
+    r0, r1 = p0 - c0, p1 - c1
+    k_real = -(r0 * v0 + r1 * v1) / a / step
+    k = 0 if k_real <= 0.0 else (n - 1 if k_real >= n - 1 else math.floor(k_real))
+    nearest = math.inf
+    for j in (k, k + 1 if k < n - 1 else k):
+        t = j * step
+        gap = math.hypot(r0 + t * v0, r1 + t * v1)
+        if gap < nearest:
+            nearest = gap
+    if abs(nearest - radius) <= EDGE_MARGIN_M:
+        return kernels.UNSURE
+    return 1 if nearest < radius else 0
 
 
 def samples_within_circle(
@@ -31,21 +58,29 @@ def samples_within_circle(
     when the nearest is within :data:`EDGE_MARGIN_M` of the circle (or the line barely moves): then
     the caller tests every sample.
     """
-    a = v0 * v0 + v1 * v1
-    if not a > 1e-12:
-        return None
-    r0, r1 = p0 - c0, p1 - c1
-    k = -(r0 * v0 + r1 * v1) / a / step
-    k = 0 if k <= 0.0 else (n - 1 if k >= n - 1 else math.floor(k))
-    nearest = math.inf
-    for j in (k, k + 1 if k < n - 1 else k):
-        t = j * step
-        gap = math.hypot(r0 + t * v0, r1 + t * v1)
-        if gap < nearest:
-            nearest = gap
-    if abs(nearest - radius) <= EDGE_MARGIN_M:
-        return None
-    return nearest < radius
+    inside = _samples_within(p0, p1, v0, v1, c0, c1, radius, n, step)
+    return None if inside == kernels.UNSURE else bool(inside)
+
+
+CASES = "ABCD"  # capture_case's answers, by index
+
+
+@njit(cache=True, error_model="numpy")
+def capture_case(
+    p0: float, p1: float, v0: float, v1: float, attitude: float, b0: float, radii: tuple[float, float, float],
+    n: int, step: float,
+) -> int:  # fmt: skip
+    """Index in :data:`CASES` of the sampled line p + k·step·v, k < n (paper Fig. 3), or ``kernels.UNSURE``.
+
+    A: within the GWS; B: the CWS at ``attitude`` (centre b̂0·u(θ0)); C: the RWS (``radii``: theirs, m);
+    D: none.  UNSURE: a test :func:`samples_within_circle` hands back (a sample at a workspace's edge).
+    """
+    centres = ((0.0, 0.0), (b0 * math.cos(attitude), b0 * math.sin(attitude)), (0.0, 0.0))
+    for case in range(3):
+        inside = _samples_within(p0, p1, v0, v1, centres[case][0], centres[case][1], radii[case], n, step)
+        if inside != 0:
+            return inside if inside == kernels.UNSURE else case
+    return 3
 
 
 def arm_clears_path(

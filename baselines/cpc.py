@@ -28,7 +28,7 @@ import numpy as np
 
 from spacecapture_env.kinematics import wrap_angle
 
-from . import chord, contact, planning
+from . import chord, compiled_decision, contact, planning
 from .capture import MOTION_TIME_MARGIN, NO_POINT_T_LEFT_S, WARMUP_STEPS, CaptureChoice, CapturePolicy, joint_gap
 from .robot_model import Reading, RobotKnowledge
 
@@ -105,6 +105,13 @@ class CPCPolicy(CapturePolicy):
         self._evasion: np.ndarray | None = None  # Θ the evading arm heads for
         self._evasion_t = -np.inf  # s, when it was searched
         self._elbow: float | None = None  # both_elbows: the branch adopted (None: the arm's current one)
+
+    compiled_law = compiled_decision.RENDEZVOUS
+
+    def compiled_decision_fits(self) -> bool:
+        """The compiled decision asks the chord one question with no admissibility check (as cpc-paper does)."""
+        checked = self.avoid_arm_in_path or self.tip_first or self.collision_aware
+        return not (checked or self.reach_in_time or self.both_elbows)
 
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
         return planning.rendezvous_attitude(p, v)[0]  # eqs 27–28

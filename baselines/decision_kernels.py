@@ -386,3 +386,14 @@ def gws_aim(p_x: float, p_y: float, v_x: float, v_y: float, radius: float) -> tu
         s = -b
     s = _py_max(s, 0.0)
     return True, p_x + d_x * s, p_y + d_y * s, s / speed
+
+
+@njit(cache=True, error_model="numpy")
+def rendezvous(p_x: float, p_y: float, d_x: float, d_y: float) -> tuple[float, float, float]:
+    """``planning.rendezvous_attitude``: (θ0_bst (rad), M (m) ×2), M the foot of the perpendicular from the
+    CoM to the line through p along d (eqs 27–28)."""
+    norm = math.sqrt(d_x * d_x + d_y * d_y)
+    u_x, u_y = d_x / norm, d_y / norm
+    along = p_x * u_x + p_y * u_y
+    foot_x, foot_y = p_x - along * u_x, p_y - along * u_y
+    return math.atan2(foot_y, foot_x), foot_x, foot_y

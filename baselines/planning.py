@@ -64,9 +64,9 @@ def rendezvous_attitude(point: np.ndarray, direction: np.ndarray) -> tuple[float
     Putting the CWS centre b̂0·u(θ0) on that perpendicular gives the CWS the
     longest chord with the line.  Returns (θ0_bst, M).
     """
-    d = direction / math.sqrt(float(direction @ direction))  # np.linalg.norm: the same dot product
-    foot = point - (point @ d) * d
-    return math.atan2(foot[1], foot[0]), foot
+    (p_x, p_y), (d_x, d_y) = np.asarray(point, dtype=float).tolist(), np.asarray(direction, dtype=float).tolist()
+    attitude, foot_x, foot_y = decision_kernels.rendezvous(p_x, p_y, d_x, d_y)  # compiled: once per decision
+    return attitude, np.array([foot_x, foot_y])
 
 
 def best_capture_configuration(

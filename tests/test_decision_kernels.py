@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import spacecapture_env  # noqa: F401  (registers the ids)
-from baselines import chord, decision_kernels, kernels, make_policy, planning
+from baselines import chord, clearance, decision_kernels, kernels, make_policy, planning
+from baselines.capture import CLASSIFY_STEP_S, HORIZON_S
 from spacecapture_env.dynamics import FreeFloatingModel
 from spacecapture_env.estimation import Reading, decode
 from spacecapture_env.kinematics import VirtualManipulator, wrap_angle
@@ -356,3 +357,126 @@ def test_decode_and_gjm_aim_are_the_python_ones(robot):
     assert misses > 10  # lines that miss the GWS take the nearest point: both branches are compared
     with pytest.raises(ValueError, match="shape"):
         decode(np.zeros(11), vm, limits.wheel_momentum_max)
+
+
+def reference_within(p0, p1, v0, v1, c0, c1, radius, n, step):
+    """clearance.samples_within_circle as it was in Python (CPython's math.hypot)."""
+    a = v0 * v0 + v1 * v1
+    if not a > 1e-12:
+        return None
+    r0, r1 = p0 - c0, p1 - c1
+    k = -(r0 * v0 + r1 * v1) / a / step
+    k = 0 if k <= 0.0 else (n - 1 if k >= n - 1 else math.floor(k))
+    nearest = math.inf
+    for j in (k, k + 1 if k < n - 1 else k):
+        t = j * step
+        gap = math.hypot(r0 + t * v0, r1 + t * v1)
+        if gap < nearest:
+            nearest = gap
+    if abs(nearest - radius) <= clearance.EDGE_MARGIN_M:
+        return None
+    return nearest < radius
+
+
+def test_capture_case_and_rendezvous_are_the_python_ones(robot):
+    """The compiled case test gives the Python one's verdicts, the full sampled test where it hands back."""
+    vm, _, _ = robot
+    env = gym.make("SpaceCapture-CaseA-v1")
+    policy = make_policy("attitude-hold", env)
+    env.close()
+    rng = np.random.default_rng(10)
+    radii = (vm.gws_radius, vm.cws_radius, vm.rws_radius)
+    samples = round(HORIZON_S / CLASSIFY_STEP_S)
+    seen = set()
+    for _ in range(SAMPLES * 5):
+        p, v = rng.normal(0, 3.0, 2), rng.normal(0, 0.05, 2)
+        if rng.random() < 0.05:  # a line grazing the GWS: the edge's hand-back
+            normal = np.array([-v[1], v[0]]) / np.linalg.norm(v)
+            p = normal * (radii[0] + float(rng.choice([0.0, 1e-10, -1e-10]))) - v * rng.uniform(0, 100)
+        attitude = float(rng.uniform(-math.pi, math.pi))
+        centres = ((0.0, 0.0), tuple(vm.cws_center(attitude).tolist()), (0.0, 0.0))
+        expected = "D"
+        for case, centre, radius in zip("ABC", centres, radii, strict=True):
+            inside = reference_within(*p.tolist(), *v.tolist(), *centre, radius, samples, CLASSIFY_STEP_S)
+            if inside is None:
+                times = np.arange(samples) * CLASSIFY_STEP_S
+                expected = vm.classify_points(p[None, :] + times[:, None] * v[None, :], attitude)
+                break
+            if inside:
+                expected = case
+                break
+        assert policy.classify(p, v, attitude) == expected
+        seen.add(expected)
+        theta, foot = planning.rendezvous_attitude(p, v)
+        d = v / math.sqrt(float(v @ v))
+        expected_foot = p - (p @ d) * d
+        assert (theta, foot.tolist()) == (math.atan2(expected_foot[1], expected_foot[0]), expected_foot.tolist())
+    assert seen == set("ABCD")
+
+
+def _episode_actions(env, policy, seed):
+    """Every action of one episode, and the plan's record at its end."""
+    obs, _ = env.reset(seed=seed)
+    policy.reset()
+    actions, done = [], False
+    while not done:
+        action, _ = policy.predict(obs)
+        actions.append(action.tolist())
+        obs, _, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+    plan = policy.plan
+    config = None if plan.capture_configuration is None else plan.capture_configuration.tolist()
+    point = None if plan.capture_point is None else plan.capture_point.tolist()
+    record = (plan.case, plan.rendezvous_attitude, config, point, plan.dexterity, plan.t_left, plan.feasible_points,
+              plan.replans, plan.mode, policy.terminal, policy.replans)  # fmt: skip
+    return actions, record
+
+
+@pytest.mark.parametrize("name", ["attitude-hold", "gjm", "cpc-paper"])
+def test_compiled_decision_is_the_python_decision(name, monkeypatch):
+    """Whole episodes: the compiled decision, the Python one, and the compiled one handing random decisions
+    back to the Python one (as it does at an edge or a tie) give the same actions and plans, bit for bit."""
+    from baselines import compiled_decision
+
+    rng = np.random.default_rng(11)
+    original = compiled_decision.decide
+
+    def handing_back(*args):
+        out = original(*args)  # run it, so that any change it made before answering would show
+        return (compiled_decision.FALLBACK, *out[1:]) if rng.random() < 0.3 else out
+
+    outcomes = set()
+
+    def recording(*args):
+        out = original(*args)
+        outcomes.add(out[0])
+        return out
+    for env_id, seed in (("SpaceCapture-CaseA-v1", 1_000_000), ("SpaceCapture-CaseC-v1", 1_000_001),
+                         ("SpaceCapture-Random-v1", 1_000_003)):  # fmt: skip
+        env = gym.make(env_id)
+        python = make_policy(name, env)
+        python.compiled_kind = None  # the reference: the Python decision only
+        expected = _episode_actions(env, python, seed)
+        compiled = make_policy(name, env)
+        assert compiled.compiled_kind is not None
+        with monkeypatch.context() as mp:
+            mp.setattr(compiled_decision, "decide", recording)
+            assert _episode_actions(env, compiled, seed) == expected
+        with monkeypatch.context() as mp:
+            mp.setattr(compiled_decision, "decide", handing_back)
+            assert _episode_actions(env, make_policy(name, env), seed) == expected
+        env.close()
+    wanted = {compiled_decision.HOLD, compiled_decision.CASE_D, compiled_decision.CAPTURE}
+    assert wanted <= outcomes  # the outcomes these episodes reach (attitude-hold's Case C: no point, too)
+
+
+def test_compiled_decision_serves_only_what_it_has():
+    """cpc with its admissibility checks, and rate mode, keep the Python decision."""
+    env = gym.make("SpaceCapture-CaseA-v1")
+    assert make_policy("cpc", env).compiled_kind is None
+    assert make_policy("cpc-paper", env, avoid_arm_in_path=True).compiled_kind is None
+    assert make_policy("cpc-paper", env, terminal_tracking=True).compiled_kind is not None
+    env.close()
+    env = gym.make("SpaceCapture-CaseA-Learn-v1")
+    assert all(make_policy(name, env).compiled_kind is None for name in ("attitude-hold", "gjm", "cpc-paper"))
+    env.close()
