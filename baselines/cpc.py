@@ -28,7 +28,8 @@ import numpy as np
 
 from spacecapture_env.kinematics import wrap_angle
 
-from . import chord, compiled_decision, contact, planning
+from . import admissibility, chord, compiled_decision, contact, planning
+from . import clearance as clearance_module
 from .capture import MOTION_TIME_MARGIN, NO_POINT_T_LEFT_S, WARMUP_STEPS, CaptureChoice, CapturePolicy, joint_gap
 from .robot_model import Reading, RobotKnowledge
 
@@ -97,6 +98,9 @@ class CPCPolicy(CapturePolicy):
             setattr(self, key, on)
         super().__init__(knowledge)
         self._joint_limits = (knowledge.limits.joint_angle_min, knowledge.limits.joint_angle_max)  # rad, built once
+        # W of joint 1, joint 2 and the wrist (Σ_k W[j, k]·u(φ_k)), as the path and tip checks build them
+        self._arm_weights = np.array(clearance_module._arm_point_weights(self.model, knowledge.params.gripper_length))
+        self._check_templates = self._admissibility_templates()
 
     def reset(self) -> None:
         super().reset()
@@ -150,14 +154,7 @@ class CPCPolicy(CapturePolicy):
         ``in_limit``: the arm's travel is timed along the in-limit joint path (:func:`joint_gap`).
         """
         args = (self.vm, attitude, p, v, elbow, *self._joint_limits)
-        checks = []
-        if self.avoid_arm_in_path:
-            checks.append(self.path_clearance_check(p, v, attitude))
-        if self.tip_first:
-            checks.insert(0, self.tip_first_check(p, v, attitude))  # cheap: first
-        if self.collision_aware:
-            checks.append(self.contact_check(r, p, v, attitude, in_limit))
-        admissible = _all_of(checks)
+        admissible = self.admissibility(r, p, v, attitude, in_limit)
         if admissible is None and not self.reach_in_time:  # one question of the chord: compiled whole
             answer = chord.best_unchecked_capture(*args, prefer=prefer)
             return answer, False, answer is not None
@@ -180,6 +177,79 @@ class CPCPolicy(CapturePolicy):
         earliest = self.earliest_capture_time(r, first[0], attitude, in_limit)
         timed = candidates.best(earliest, prefer=prefer, admissible=memo)
         return (timed, False, clear) if timed is not None else (first, False, False)
+
+    def admissibility(
+        self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float, in_limit: bool = False
+    ) -> Admissible | None:
+        """The AND of the switched-on checks (tip first, arm clear of the path, reached before contact), asked
+        in one compiled call (:class:`baselines.admissibility.CombinedCheck`); None when none is on.
+
+        Its verdicts are those of :meth:`plain_admissibility`'s closures, which it asks where a kernel
+        hands a batch back.
+        """
+        use = (self.tip_first, self.avoid_arm_in_path, self.collision_aware)
+        if not any(use):
+            return None
+        (p_x, p_y), (v_x, v_y) = p.tolist(), v.tolist()
+        speed, d_x, d_y = admissibility.unit_direction(v_x, v_y)
+        tip, path, contact_values = (a.copy() for a in self._check_templates)
+        at = admissibility.INDEX
+        tip[at["tip", "attitude"]], tip[at["tip", "start_x"]], tip[at["tip", "start_y"]] = attitude, p_x, p_y
+        tip[at["tip", "d_x"]], tip[at["tip", "d_y"]] = d_x, d_y
+        path[at["path", "a0"]] = float(attitude) - math.atan2(d_y, d_x)
+        path[at["path", "start_s"]], path[at["path", "start_h"]] = p_x * d_x + p_y * d_y, p_y * d_x - p_x * d_y
+        j0, j1 = r.joint_angles.tolist()
+        dynamic = {
+            "speed": speed, "v_x": v_x, "v_y": v_y, "start_x": p_x, "start_y": p_y, "attitude_now": r.base_attitude,
+            "attitude_goal": r.base_attitude + wrap_angle(attitude - r.base_attitude), "j0": j0, "j1": j1,
+        }  # fmt: skip
+        for key, value in dynamic.items():
+            contact_values[at["contact", key]] = value
+        _, outline_weights, lengths = contact._outline_weights(self.model, self.knowledge.params)
+        return admissibility.CombinedCheck(
+            use, tip, path, self._arm_weights, contact_values, outline_weights, lengths, in_limit,
+            clearance_module.EDGE_MARGIN_M, lambda: self.plain_admissibility(r, p, v, attitude, in_limit),
+        )  # fmt: skip
+
+    def _admissibility_templates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The checks' parameters that do not change between decisions; :meth:`admissibility` fills in the rest."""
+        params, k = self.knowledge.params, self.knowledge
+        contact_m = k.target_radius + params.link_radius  # target centre to link axis at contact
+        clearance = k.target_radius + params.link_radius + ARM_CLEARANCE_MARGIN_M
+        w20, w21, w22 = self._arm_weights[2]
+        reach, _, _ = contact._outline_weights(self.model, params)
+        later = 0.0  # filled in per question set
+        tip = admissibility.pack(admissibility.TIP, {
+            "w20": w20, "w21": w21, "w22": w22, "attitude": later, "start_x": later, "start_y": later, "d_x": later,
+            "d_y": later, "clearance": contact_m + TIP_FIRST_MARGIN_M,
+            "stretch_m": contact_m + ARM_CLEARANCE_MARGIN_M + params.gripper_length,
+        })  # fmt: skip
+        path = admissibility.pack(admissibility.PATH, {
+            "a0": later, "start_s": later, "start_h": later, "clearance": clearance,
+            "gripper_length": params.gripper_length, "sample_m": PATH_SAMPLE_M,
+        })  # fmt: skip
+        contact_values = admissibility.pack(admissibility.CONTACT, {
+            "speed": later, "v_x": later, "v_y": later, "start_x": later, "start_y": later, "attitude_now": later,
+            "attitude_goal": later, "j0": later, "j1": later, "clearance": clearance,
+            "gripper_length": params.gripper_length, "radius": reach + clearance + contact.REACH_MARGIN_M,
+            "half_size": params.base_half_size, "sample_m": contact.CONTACT_SAMPLE_M,
+            "max_samples": contact.MAX_CONTACT_SAMPLES, "motion_time_margin": MOTION_TIME_MARGIN,
+            "rate_max": self.rate_max,
+        })  # fmt: skip
+        return tip, path, contact_values
+
+    def plain_admissibility(
+        self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float, in_limit: bool = False
+    ) -> Admissible | None:
+        """:meth:`admissibility` as the switched-on checks' closures, asked in turn (its reference)."""
+        checks = []
+        if self.avoid_arm_in_path:
+            checks.append(self.path_clearance_check(p, v, attitude))
+        if self.tip_first:
+            checks.insert(0, self.tip_first_check(p, v, attitude))  # cheap: first
+        if self.collision_aware:
+            checks.append(self.contact_check(r, p, v, attitude, in_limit))
+        return _all_of(checks)
 
     def path_clearance_check(self, p: np.ndarray, v: np.ndarray, attitude: float) -> Admissible:
         """``admissible(θ1, θ2, s)`` for :func:`planning.best_capture_configuration`: the arm clear of the path."""

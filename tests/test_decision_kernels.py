@@ -451,6 +451,7 @@ def test_compiled_decision_is_the_python_decision(name, monkeypatch):
         out = original(*args)
         outcomes.add(out[0])
         return out
+
     for env_id, seed in (("SpaceCapture-CaseA-v1", 1_000_000), ("SpaceCapture-CaseC-v1", 1_000_001),
                          ("SpaceCapture-Random-v1", 1_000_003)):  # fmt: skip
         env = gym.make(env_id)
@@ -480,3 +481,36 @@ def test_compiled_decision_serves_only_what_it_has():
     env = gym.make("SpaceCapture-CaseA-Learn-v1")
     assert all(make_policy(name, env).compiled_kind is None for name in ("attitude-hold", "gjm", "cpc-paper"))
     env.close()
+
+
+def test_combined_admissibility_is_the_checks_in_turn(robot):
+    """cpc's one-call admissibility keeps exactly the chord points its three closures, asked in turn, keep."""
+    from baselines.admissibility import CombinedCheck
+
+    vm, _, limits = robot
+    env = gym.make("SpaceCapture-CaseA-v1")
+    rng = np.random.default_rng(12)
+    lims = (limits.joint_angle_min, limits.joint_angle_max)
+    kept = dropped = 0
+    for on in itertools.product((False, True), repeat=3):
+        if not any(on):
+            continue
+        policy = make_policy("cpc", env, tip_first=on[0], avoid_arm_in_path=on[1], collision_aware=on[2])
+        for _ in range(SAMPLES // 8):
+            state = random_state(rng)
+            r = reading_of(vm, state)
+            p, v = rng.normal(0, 1.0, 2) * 1.5, rng.normal(0, 0.05, 2)
+            attitude = float(rng.uniform(-math.pi, math.pi))
+            candidates = chord.chord_candidates(vm, attitude, p, v, 1.0 if state[3] >= 0 else -1.0, *lims)
+            if candidates is None:
+                continue
+            t1, t2, s = candidates.t1, candidates.t2, candidates.s_values
+            for in_limit in (False, True):
+                combined = policy.admissibility(r, p, v, attitude, in_limit)
+                assert isinstance(combined, CombinedCheck)
+                plain = policy.plain_admissibility(r, p, v, attitude, in_limit)
+                expected = np.asarray(plain(t1, t2, s), dtype=bool)
+                assert combined(t1, t2, s).tolist() == expected.tolist()
+                kept, dropped = kept + int(expected.sum()), dropped + int((~expected).sum())
+    env.close()
+    assert kept > 1000 and dropped > 1000  # both verdicts are compared, not one

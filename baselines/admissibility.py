@@ -1,0 +1,154 @@
+"""cpc's admissibility of chord points — tip first, arm clear of the path, reached before contact — in one call.
+
+The three checks of :class:`~baselines.cpc.CPCPolicy` (``tip_first``, ``avoid_arm_in_path``,
+``collision_aware``) each wrap a compiled verdict kernel of :mod:`baselines.kernels` in a Python
+closure; a chord search asks them of a few points at a time, many times per decision, and the
+closures' and wrappers' Python cost was most of it.  :class:`CombinedCheck` packs the three checks'
+parameters once per question set and asks all three kernels in one compiled call
+(:func:`combined_verdicts`), with the closures' own arithmetic.  A point's verdict does not depend on
+which other points are tested with it, so the AND of the three kernels' verdicts is that of the
+closures called in turn; where a kernel cannot decide (a distance within
+:data:`~baselines.clearance.EDGE_MARGIN_M` of its clearance, a value not finite), the whole batch is
+handed to the closures, which measure it the plain way.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numba import njit
+
+from . import kernels
+from .decision_kernels import _py_max, wrap
+
+Check = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (θ1, θ2, s) → mask of kept points
+
+# combined_verdicts' tip-first parameters, in the order of its ``tip`` array
+TIP = ("w20", "w21", "w22", "attitude", "start_x", "start_y", "d_x", "d_y", "clearance", "stretch_m")
+# its arm-path parameters, in the order of its ``path`` array
+PATH = ("a0", "start_s", "start_h", "clearance", "gripper_length", "sample_m")
+# its contact parameters, in the order of its ``contact`` array
+CONTACT = (
+    "speed", "v_x", "v_y", "start_x", "start_y", "attitude_now", "attitude_goal", "j0", "j1", "clearance",
+    "gripper_length", "radius", "half_size", "sample_m", "max_samples", "motion_time_margin", "rate_max",
+)  # fmt: skip
+
+# (group, name) → its index in the group's array
+INDEX = {(group, name): i for group, names in (("tip", TIP), ("path", PATH), ("contact", CONTACT))
+         for i, name in enumerate(names)}  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _subset(values: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    return values[np.flatnonzero(keep)]
+
+
+@njit(cache=True, error_model="numpy")
+def combined_verdicts(
+    t1: np.ndarray,
+    t2: np.ndarray,
+    s: np.ndarray,
+    use: np.ndarray,
+    tip: np.ndarray,
+    path: np.ndarray,
+    path_weights: np.ndarray,
+    contact: np.ndarray,
+    outline_weights: np.ndarray,
+    lengths: np.ndarray,
+    in_limit: bool,
+    edge_margin: float,
+) -> tuple[np.ndarray, bool]:
+    """(mask of the points every check in ``use`` = [tip first, arm path, contact] keeps; decided).
+
+    The checks in that order, each on the points the earlier ones kept (as ``cpc._all_of``).  ``tip``,
+    ``path``, ``contact``: the parameters of :data:`TIP`, :data:`PATH`, :data:`CONTACT`; ``path_weights``:
+    the arm points' weights (joint 1, joint 2, wrist); ``outline_weights``, ``lengths``: the contact
+    test's.  The contact test's arm travel to (θ1, θ2) is the margin times the larger joint gap (the
+    plain difference if ``in_limit``, else the short way round) over the rate.  Not decided: a kernel
+    handed a point back; the caller then asks the checks themselves.
+    """
+    keep = np.ones(len(t1), np.bool_)
+    if use[0]:
+        verdicts, decided = kernels.wrist_path_end_verdicts(
+            tip[0], tip[1], tip[2], tip[3], tip[4], tip[5], tip[6], tip[7], t1, t2, s, tip[8], tip[9], edge_margin
+        )
+        if not decided:
+            return keep, False
+        keep &= verdicts == 1
+    if use[1] and keep.any():
+        a1, a2, a3 = _subset(t1, keep), _subset(t2, keep), _subset(s, keep)
+        verdicts, unsure = kernels.arm_path_verdicts(
+            path_weights, path[0], path[1], path[2], a1, a2, a3, path[3], path[4], path[5], edge_margin
+        )
+        if unsure:
+            return keep, False
+        keep[np.flatnonzero(keep)] = verdicts == 1
+    if use[2] and keep.any():
+        c = contact
+        if c[0] <= 0.0:  # contact.contact_free_capture: a target at rest is never reached
+            keep[:] = False
+            return keep, True
+        a1, a2, a3 = _subset(t1, keep), _subset(t2, keep), _subset(s, keep)
+        travel = np.empty(len(a1))
+        for i in range(len(a1)):
+            gap_1, gap_2 = a1[i] - c[7], a2[i] - c[8]
+            if in_limit:
+                gap = _py_max(abs(gap_1), abs(gap_2))
+            else:
+                gap = _py_max(abs(wrap(gap_1)), abs(wrap(gap_2)))
+            travel[i] = c[15] * gap / c[16]
+        verdicts, decided = kernels.contact_verdicts(
+            c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], a1, a2, a3, travel, c[9], c[10], c[11],
+            outline_weights, lengths, c[12], c[13], int(c[14]), edge_margin,
+        )  # fmt: skip
+        if not decided:
+            return keep, False
+        keep[np.flatnonzero(keep)] = verdicts == 1
+    return keep, True
+
+
+def pack(names: tuple[str, ...], values: dict[str, float]) -> np.ndarray:
+    """``values`` as :func:`combined_verdicts` takes them, in the order of ``names`` (each given once)."""
+    if set(values) != set(names):
+        raise ValueError(f"parameters {', '.join(names)} expected; got {', '.join(values)}")
+    return np.array([float(values[key]) for key in names])
+
+
+class CombinedCheck:
+    """The AND of cpc's checks of one question set, asked in one compiled call (see the module's docstring).
+
+    ``plain()`` builds the checks themselves (the closures), asked where the kernels hand a batch back.
+    """
+
+    def __init__(
+        self,
+        use: tuple[bool, bool, bool],
+        tip: np.ndarray,
+        path: np.ndarray,
+        path_weights: np.ndarray,
+        contact: np.ndarray,
+        outline_weights: np.ndarray,
+        lengths: np.ndarray,
+        in_limit: bool,
+        edge_margin: float,
+        plain: Callable[[], Check],
+    ) -> None:
+        self._args = (np.array(use), tip, path, path_weights, contact, outline_weights, lengths, in_limit, edge_margin)
+        self._plain_factory = plain
+        self._plain: Check | None = None
+
+    def __call__(self, t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
+        keep, decided = combined_verdicts(t1, t2, s, *self._args)
+        if decided:
+            return keep
+        if self._plain is None:
+            self._plain = self._plain_factory()
+        return np.asarray(self._plain(t1, t2, s), dtype=bool)
+
+
+def unit_direction(v_x: float, v_y: float) -> tuple[float, float, float]:
+    """(speed (m/s), direction) as the checks take them: v/‖v‖, or v itself at rest."""
+    speed = math.sqrt(v_x * v_x + v_y * v_y)  # = math.sqrt(float(v @ v))
+    return (speed, v_x / speed, v_y / speed) if speed > 0 else (speed, v_x, v_y)
