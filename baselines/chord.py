@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from spacecapture_env.kinematics import VirtualManipulator, line_chord
+from spacecapture_env.kinematics import VirtualManipulator
 
 from . import decision_kernels, kernels
 
@@ -47,6 +47,7 @@ class ChordCandidates:
     t2: np.ndarray
     ok: np.ndarray  # reachable on the branch and within the joint limits
     dexterity: np.ndarray  # D of every point (meaningful where ``ok``)
+    ranked: np.ndarray | None = None  # the feasible points by D descending, equal D by index (None: not given)
     _ranking: tuple[list[int], list[int], list[float], list[float]] | None = None
     _joint_lists: tuple[list[float], list[float]] | None = None
     _answer: tuple[tuple, tuple | None] | None = None  # (question, answer) of the last call of best
@@ -255,7 +256,12 @@ class ChordCandidates:
             if not ascending:
                 self._ranking = ()  # type: ignore[assignment]
             else:
-                self._ranking = (ok_index, sorted(ok_index, key=values.__getitem__, reverse=True), s_list, values)
+                given = self.ranked
+                if given is not None and len(given) == len(ok_index):
+                    ranked = given.tolist()  # the grid's kernel sorted them (the same stable order)
+                else:
+                    ranked = sorted(ok_index, key=values.__getitem__, reverse=True)
+                self._ranking = (ok_index, ranked, s_list, values)
         return self._ranking or None
 
     def _by_gap(self, index: list[int], prefer: np.ndarray) -> list[int] | None:
@@ -327,48 +333,18 @@ def chord_candidates(
     computed by the same operations in one compiled pass (:func:`baselines.kernels.chord_grid`; D reuses
     the inverse kinematics' sin θ2 and cos θ2).
     """
-    speed = math.sqrt(float(velocity @ velocity))  # = np.linalg.norm (the same dot product)
-    if speed < 1e-9:
-        return None
-    direction = velocity / speed
-    b0 = vm.b0_hat
-    centre_x, centre_y = b0 * math.cos(base_attitude), b0 * math.sin(base_attitude)
-    centre = np.array([centre_x, centre_y])  # vm.cws_center
-    l1, l2 = vm.L1_hat, vm.L2_hat
-    chord = line_chord(point, direction, centre, l1 + l2)
-    if chord is None:
-        return None
-    s_lo, s_hi = chord
-    # The grid spans the whole chord, fixed in space as the target moves along it; points the target
-    # reaches before ``earliest_s`` are masked out rather than the grid re-spread over what is left,
-    # which would slide every point forward each step.
-    (d_x, d_y), (p_x, p_y) = direction.tolist(), point.tolist()
+    (p_x, p_y), (v_x, v_y) = np.asarray(point, dtype=float).tolist(), np.asarray(velocity, dtype=float).tolist()
     # θ2 = ±arccos(·) lies in [0, π] (elbow up) or [−π, 0]: a limit beyond that side cannot drop a point.
     test_t2_min = elbow_sign < 0 or joint_min[1] > 0.0
     test_t2_max = elbow_sign >= 0 or joint_max[1] < 0.0
-    s_values, points, t1, t2, ok, dexterity = kernels.chord_grid(
-        float(s_lo),
-        float(s_hi),
-        int(n_points),
-        CHORD_SHRINK,
-        d_x,
-        d_y,
-        p_x,
-        p_y,
-        centre_x,
-        centre_y,
-        float(l1),
-        float(l2),
-        float(base_attitude),
-        bool(elbow_sign < 0),
-        float(joint_min[0]),
-        float(joint_max[0]),
-        float(joint_min[1]),
-        float(joint_max[1]),
-        test_t2_min,
-        test_t2_max,
-    )
-    return ChordCandidates(speed, s_values, points, t1, t2, ok, dexterity)
+    found, speed, s_values, points, t1, t2, ok, dexterity, ranked = decision_kernels.chord_on_line(
+        float(vm.b0_hat), float(vm.L1_hat), float(vm.L2_hat), float(base_attitude), p_x, p_y, v_x, v_y,
+        bool(elbow_sign < 0), float(joint_min[0]), float(joint_max[0]), float(joint_min[1]), float(joint_max[1]),
+        bool(test_t2_min), bool(test_t2_max), int(n_points), CHORD_SHRINK,
+    )  # fmt: skip
+    if not found:
+        return None
+    return ChordCandidates(speed, s_values, points, t1, t2, ok, dexterity, ranked)
 
 
 def best_unchecked_capture(

@@ -101,6 +101,60 @@ NO_CHORD = -3  # best_on_chord: the line misses the CWS, or the target is at res
 
 
 @njit(cache=True, error_model="numpy")
+def chord_on_line(
+    b0: float,
+    l1: float,
+    l2: float,
+    base_attitude: float,
+    p_x: float,
+    p_y: float,
+    v_x: float,
+    v_y: float,
+    elbow_down: bool,
+    t1_min: float,
+    t1_max: float,
+    t2_min: float,
+    t2_max: float,
+    test_t2_min: bool,
+    test_t2_max: bool,
+    n: int,
+    shrink: float,
+) -> tuple[bool, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(found, speed (m/s), s, points, θ1, θ2, ok, D, ranked) of :func:`baselines.chord.chord_candidates`.
+
+    The line p + s·v/|v| against the CWS at ``base_attitude`` (``kinematics.line_chord``'s arithmetic, its
+    dot products written out), then :func:`baselines.kernels.chord_grid`; ``ranked``: the feasible points
+    by D descending, equal D by index (Python's stable ``sorted(..., reverse=True)``), empty when a D is
+    NaN.  Not found (empty arrays): the target is at rest, or the line misses the CWS.
+    """
+    empty = np.empty(0)
+    none = np.empty(0, np.int64)
+    speed = math.sqrt(v_x * v_x + v_y * v_y)  # = np.linalg.norm: the same dot product
+    if speed < 1e-9:
+        return False, speed, empty, np.empty((0, 2)), empty, empty, np.empty(0, np.bool_), empty, none
+    d_x, d_y = v_x / speed, v_y / speed
+    centre_x, centre_y = b0 * math.cos(base_attitude), b0 * math.sin(base_attitude)
+    rel_x, rel_y = p_x - centre_x, p_y - centre_y
+    radius = l1 + l2
+    a = d_x * d_x + d_y * d_y
+    b = rel_x * d_x + rel_y * d_y
+    c = (rel_x * rel_x + rel_y * rel_y) - radius * radius
+    disc = b * b - a * c
+    if a == 0.0 or disc < 0.0:
+        return False, speed, empty, np.empty((0, 2)), empty, empty, np.empty(0, np.bool_), empty, none
+    root = math.sqrt(disc)
+    s, points, t1, t2, ok, dexterity = chord_grid(
+        (-b - root) / a, (-b + root) / a, n, shrink, d_x, d_y, p_x, p_y, centre_x, centre_y, l1, l2,
+        base_attitude, elbow_down, t1_min, t1_max, t2_min, t2_max, test_t2_min, test_t2_max,
+    )  # fmt: skip
+    feasible = np.flatnonzero(ok)
+    ranked = none
+    if not np.isnan(dexterity[feasible]).any():
+        ranked = feasible[np.argsort(-dexterity[feasible], kind="mergesort")]
+    return True, speed, s, points, t1, t2, ok, dexterity, ranked
+
+
+@njit(cache=True, error_model="numpy")
 def best_on_chord(
     b0: float,
     l1: float,
@@ -128,33 +182,16 @@ def best_on_chord(
 ) -> tuple[int, int, float, float, float, float, float, float]:
     """:func:`baselines.chord.chord_candidates` then ``best`` with no admissibility check, in one call.
 
-    ``b0, l1, l2``: b̂0, L̂1, L̂2 (m); the joint limits (rad) and which θ2 limits can drop a point on this
-    branch as :func:`baselines.kernels.chord_grid` takes them; ``reach_s_per_speed``: ``max(earliest_s, 0)`` (s).
+    The line and grid as :func:`chord_on_line`; ``reach_s_per_speed``: ``max(earliest_s, 0)`` (s).
     Returns (index or ``NO_CHORD``/``kernels.NO_POINT``/``kernels.UNSURE``, feasible points, θ1, θ2,
     p_x, p_y, D, time to the point (s)); only an index comes with a point.
     """
-    speed = math.sqrt(v_x * v_x + v_y * v_y)  # = np.linalg.norm: the same dot product
-    if speed < 1e-9:
-        return NO_CHORD, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    d_x, d_y = v_x / speed, v_y / speed
-    centre_x, centre_y = b0 * math.cos(base_attitude), b0 * math.sin(base_attitude)
-    # kinematics.line_chord, its dot products written out
-    rel_x, rel_y = p_x - centre_x, p_y - centre_y
-    radius = l1 + l2
-    a = d_x * d_x + d_y * d_y
-    if a == 0.0:
-        return NO_CHORD, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    b = rel_x * d_x + rel_y * d_y
-    c = (rel_x * rel_x + rel_y * rel_y) - radius * radius
-    disc = b * b - a * c
-    if disc < 0.0:
-        return NO_CHORD, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    root = math.sqrt(disc)
-    s_lo, s_hi = (-b - root) / a, (-b + root) / a
-    s, points, t1, t2, ok, dexterity = chord_grid(
-        s_lo, s_hi, n, shrink, d_x, d_y, p_x, p_y, centre_x, centre_y, l1, l2, base_attitude, elbow_down,
-        t1_min, t1_max, t2_min, t2_max, test_t2_min, test_t2_max,
+    found, speed, s, points, t1, t2, ok, dexterity, _ = chord_on_line(
+        b0, l1, l2, base_attitude, p_x, p_y, v_x, v_y, elbow_down, t1_min, t1_max, t2_min, t2_max, test_t2_min,
+        test_t2_max, n, shrink,
     )  # fmt: skip
+    if not found:
+        return NO_CHORD, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     reach_s = reach_s_per_speed * speed
     if reach_s != reach_s:
         return NO_POINT, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # NaN: no point passes the comparison
