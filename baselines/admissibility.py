@@ -136,6 +136,7 @@ class CombinedCheck:
         plain: Callable[[], Check],
     ) -> None:
         self._args = (np.array(use), tip, path, path_weights, contact, outline_weights, lengths, in_limit, edge_margin)
+        self.arguments = self._args  # combined_verdicts' arguments after the points (for the compiled search)
         self._plain_factory = plain
         self._plain: Check | None = None
 

@@ -21,7 +21,8 @@ import numpy as np
 
 from spacecapture_env.kinematics import VirtualManipulator
 
-from . import decision_kernels, kernels
+from . import checked_search, decision_kernels, kernels
+from .admissibility import CombinedCheck
 
 CHORD_POINTS = 100  # N of eq 29 (the paper's value)
 TIE_BAND = 0.001  # chord points within 0.1 % of the best dexterity count as tied
@@ -87,12 +88,33 @@ class ChordCandidates:
         if self._answer is not None and self._answer[0] == key:
             config, point, dexterity, time_to_point, count = self._answer[1]
             return config.copy(), point, dexterity, time_to_point, count
-        answer = self._best(first, feasible, prefer, admissible, earliest_s)
+        answer = self._best_compiled(first, feasible, prefer, admissible)
+        if answer is kernels.UNSURE:
+            answer = self._best(first, feasible, prefer, admissible, earliest_s)
         self._answer = (key, answer)
         if answer is None:
             return None
         config, point, dexterity, time_to_point, count = answer
         return config.copy(), point, dexterity, time_to_point, count
+
+    def _best_compiled(
+        self, first: int, feasible: int, prefer: np.ndarray | None, admissible: AdmissibleMemo | None
+    ) -> Any:
+        """:meth:`_best` by :func:`baselines.checked_search.best_checked` for cpc's combined check
+        (``kernels.UNSURE``: another check, or a question the compiled search hands back)."""
+        if admissible is None or not isinstance(admissible.check, CombinedCheck):
+            return kernels.UNSURE
+        ok_index, ranked, _, _ = self._ranking
+        order = self.ranked if self.ranked is not None and len(self.ranked) == len(ok_index) else np.array(ranked)
+        has_prefer = prefer is not None
+        p1, p2 = (float(prefer[0]), float(prefer[1])) if has_prefer else (0.0, 0.0)
+        i = checked_search.best_checked(
+            order, self.dexterity, self.t1, self.t2, self.s_values, first, feasible, has_prefer, p1, p2, TIE_BAND,
+            UNSURE_GAP_REL, ADMISSIBLE_BLOCK, admissible.codes, *admissible.check.arguments,
+        )  # fmt: skip
+        if i == kernels.UNSURE:
+            return kernels.UNSURE
+        return None if i == kernels.NO_POINT else self._answer_at(i, feasible)
 
     def _best_unchecked(self, earliest_s: float, prefer: np.ndarray | None) -> Any:
         """:meth:`best` with no admissibility check, compiled (:func:`baselines.kernels.best_unchecked`).
@@ -302,6 +324,8 @@ class AdmissibleMemo:
         self.check = check
         self.candidates = c
         self.verdicts: dict[int, bool] = {}
+        # the compiled search's verdicts (checked_search.UNKNOWN, 1, 0), kept apart from ``verdicts``
+        self.codes = np.full(len(c.t1), checked_search.UNKNOWN, np.int8)
         self._columns: np.ndarray | None = None  # θ1, θ2, s of every point, stacked (built on the first test)
 
     def __call__(self, index: list[int]) -> list[bool]:

@@ -514,3 +514,54 @@ def test_combined_admissibility_is_the_checks_in_turn(robot):
                 kept, dropped = kept + int(expected.sum()), dropped + int((~expected).sum())
     env.close()
     assert kept > 1000 and dropped > 1000  # both verdicts are compared, not one
+
+
+def test_compiled_checked_search_is_the_ranked_search(robot, monkeypatch):
+    """cpc's questions with admissibility checks: the compiled search answers as the ranked search does.
+
+    Random lines and preferences on the real grid, and the same grids with D rounded to a few values,
+    which makes equal D across a block's edge and equal-D ties (where the compiled search hands back).
+    """
+    vm, _, limits = robot
+    env = gym.make("SpaceCapture-CaseA-v1")
+    policy = make_policy("cpc", env)
+    env.close()
+    rng = np.random.default_rng(13)
+    lims = (limits.joint_angle_min, limits.joint_angle_max)
+    answered = handed_back = 0
+    original = chord.ChordCandidates._best_compiled
+
+    def counting(self, *args):
+        nonlocal answered, handed_back
+        out = original(self, *args)
+        handed_back += out is kernels.UNSURE
+        answered += out is not kernels.UNSURE
+        return out
+
+    for trial in range(SAMPLES):
+        state = random_state(rng)
+        r = reading_of(vm, state)
+        p, v = rng.normal(0, 1.5, 2), rng.normal(0, 0.05, 2)
+        attitude = float(rng.uniform(-math.pi, math.pi))
+        elbow = 1.0 if state[3] >= 0 else -1.0
+        prefer = None if rng.random() < 0.3 else rng.uniform(-3, 3, 2)
+        earliest = float(rng.choice([0.0, rng.uniform(0, 30)]))
+        answers = []
+        for compiled in (True, False):
+            candidates = chord.chord_candidates(vm, attitude, p, v, elbow, *lims)
+            if candidates is None:
+                break
+            if trial % 3 == 0:  # made-up ties
+                candidates.dexterity = np.round(candidates.dexterity * 4) / 4
+                candidates.ranked = None
+            memo = candidates.memo(policy.admissibility(r, p, v, attitude))
+            with monkeypatch.context() as mp:
+                if compiled:
+                    mp.setattr(chord.ChordCandidates, "_best_compiled", counting)
+                else:
+                    mp.setattr(chord.ChordCandidates, "_best_compiled", lambda self, *a: kernels.UNSURE)
+                answer = candidates.best(earliest, prefer, memo)
+            answers.append(None if answer is None else (answer[0].tolist(), answer[1].tolist(), *answer[2:]))
+        if len(answers) == 2:
+            assert answers[0] == answers[1]
+    assert answered > SAMPLES // 3 and handed_back > 10  # both ways are exercised
