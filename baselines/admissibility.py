@@ -35,9 +35,43 @@ CONTACT = (
     "gripper_length", "radius", "half_size", "sample_m", "max_samples", "motion_time_margin", "rate_max",
 )  # fmt: skip
 
-# (group, name) → its index in the group's array
-INDEX = {(group, name): i for group, names in (("tip", TIP), ("path", PATH), ("contact", CONTACT))
-         for i, name in enumerate(names)}  # fmt: skip
+_TIP_AT = {name: i for i, name in enumerate(TIP)}
+_PATH_AT = {name: i for i, name in enumerate(PATH)}
+_CONTACT_AT = {name: i for i, name in enumerate(CONTACT)}
+# the entries question_parameters fills in (compile-time constants)
+_T_ATT, _T_X, _T_Y, _T_DX, _T_DY = (_TIP_AT[k] for k in ("attitude", "start_x", "start_y", "d_x", "d_y"))
+_P_A0, _P_S, _P_H = (_PATH_AT[k] for k in ("a0", "start_s", "start_h"))
+_C_SPEED, _C_VX, _C_VY, _C_X, _C_Y, _C_NOW, _C_GOAL, _C_J0, _C_J1 = (
+    _CONTACT_AT[k] for k in ("speed", "v_x", "v_y", "start_x", "start_y", "attitude_now", "attitude_goal", "j0", "j1")
+)
+
+
+@njit(cache=True, error_model="numpy")
+def question_parameters(
+    tip_template: np.ndarray,
+    path_template: np.ndarray,
+    contact_template: np.ndarray,
+    p_x: float,
+    p_y: float,
+    v_x: float,
+    v_y: float,
+    attitude: float,
+    base_attitude: float,
+    j0: float,
+    j1: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The templates' copies with one question set's entries: the predicted line (p, v), the attitude to
+    capture at (rad), and the measured base attitude and joints, as the checks' closures derive them."""
+    tip, path, contact = tip_template.copy(), path_template.copy(), contact_template.copy()
+    speed = math.sqrt(v_x * v_x + v_y * v_y)  # = math.sqrt(float(v @ v))
+    d_x, d_y = (v_x / speed, v_y / speed) if speed > 0 else (v_x, v_y)
+    tip[_T_ATT], tip[_T_X], tip[_T_Y], tip[_T_DX], tip[_T_DY] = attitude, p_x, p_y, d_x, d_y
+    path[_P_A0] = attitude - math.atan2(d_y, d_x)  # the base attitude less the path's heading
+    path[_P_S], path[_P_H] = p_x * d_x + p_y * d_y, p_y * d_x - p_x * d_y  # the start in the path's frame
+    contact[_C_SPEED], contact[_C_VX], contact[_C_VY], contact[_C_X], contact[_C_Y] = speed, v_x, v_y, p_x, p_y
+    contact[_C_NOW], contact[_C_GOAL] = base_attitude, base_attitude + wrap(attitude - base_attitude)
+    contact[_C_J0], contact[_C_J1] = j0, j1
+    return tip, path, contact
 
 
 @njit(cache=True, error_model="numpy")
@@ -147,9 +181,3 @@ class CombinedCheck:
         if self._plain is None:
             self._plain = self._plain_factory()
         return np.asarray(self._plain(t1, t2, s), dtype=bool)
-
-
-def unit_direction(v_x: float, v_y: float) -> tuple[float, float, float]:
-    """(speed (m/s), direction) as the checks take them: v/‖v‖, or v itself at rest."""
-    speed = math.sqrt(v_x * v_x + v_y * v_y)  # = math.sqrt(float(v @ v))
-    return (speed, v_x / speed, v_y / speed) if speed > 0 else (speed, v_x, v_y)

@@ -96,8 +96,8 @@ def best_checked(
     t1: np.ndarray,
     t2: np.ndarray,
     s: np.ndarray,
-    first: int,
-    feasible: int,
+    ok: np.ndarray,
+    reach_s: float,
     has_prefer: bool,
     prefer_1: float,
     prefer_2: float,
@@ -114,32 +114,47 @@ def best_checked(
     lengths: np.ndarray,
     in_limit: bool,
     edge_margin: float,
-) -> int:
-    """The index ``ChordCandidates._best`` chooses among the feasible points from index ``first`` on
-    (``feasible`` of them), ``kernels.NO_POINT`` when none is admissible, or ``kernels.UNSURE``.
+) -> tuple[int, int]:
+    """(the index ``ChordCandidates.best`` chooses, or ``kernels.NO_POINT`` (none admissible) or
+    ``kernels.UNSURE``; the feasible points) among the grid's points the target reaches from ``reach_s``
+    (m along the path) on.
 
-    ``ranked``: the grid's feasible points by D (``values``) descending, equal D by index; ``codes``: each
-    point's verdict (``UNKNOWN``, 1, 0), filled in as asked and kept by the caller for its next question;
-    the rest: :func:`baselines.admissibility.combined_verdicts`' parameters.
+    ``ranked``: the grid's feasible points by D (``values``) descending, equal D by index; ``ok``: its
+    reachable points; ``codes``: each point's verdict (``UNKNOWN``, 1, 0), filled in as asked and kept by
+    the caller for its next question; the rest: :func:`baselines.admissibility.combined_verdicts`'.
+    A grid not ascending in s is UNSURE (the ranked search decides).
     """
+    n = len(s)
+    if n >= 2 and not (s[1] >= s[0] and s[n - 1] >= s[n - 2]):
+        return UNSURE, 0
+    first = n
+    for i in range(n):
+        if s[i] >= reach_s:  # bisect_left on the ascending grid
+            first = i
+            break
+    feasible = 0
+    for i in range(first, n):
+        feasible += ok[i]
+    if feasible == 0:
+        return NO_POINT, 0
     checks = (use, tip, path, path_weights, contact, outline_weights, lengths, in_limit, edge_margin)
     order = np.array([i for i in ranked if i >= first], dtype=np.int64)
     start = 0
     while start < feasible:
         end = start + block
         if end < feasible and values[order[end - 1]] == values[order[end]]:
-            return UNSURE  # a tie across the block's edge: the ranked search takes numpy's order
+            return UNSURE, feasible  # a tie across the block's edge: the ranked search takes numpy's order
         points = order[start : min(end, feasible)].copy()
         wanted, sure = _wanted(points, values, t1, t2, has_prefer, prefer_1, prefer_2, tie_band, unsure_gap)
         head = points[:1].copy() if not sure or wanted[0] == points[0] else np.array([points[0], wanted[0]])
         if not _ask(head, codes, t1, t2, s, *checks):
-            return UNSURE
+            return UNSURE, feasible
         if codes[points[0]] == 1:
             if sure and codes[head[-1]] == 1:
-                return wanted[0]
+                return wanted[0], feasible
         else:
             if not _ask(points[1:], codes, t1, t2, s, *checks):
-                return UNSURE
+                return UNSURE, feasible
             found = -1
             for pos in range(1, len(points)):
                 if codes[points[pos]] == 1:
@@ -148,15 +163,13 @@ def best_checked(
             if found < 0:
                 start = end
                 continue
-            wanted, sure = _wanted(
-                points[found:], values, t1, t2, has_prefer, prefer_1, prefer_2, tie_band, unsure_gap
-            )
+            wanted, sure = _wanted(points[found:], values, t1, t2, has_prefer, prefer_1, prefer_2, tie_band, unsure_gap)
         if not sure:
-            return UNSURE  # two gaps too near to order: the ranked search lets numpy decide
+            return UNSURE, feasible  # two gaps too near to order: the ranked search lets numpy decide
         if not _ask(wanted, codes, t1, t2, s, *checks):
-            return UNSURE
+            return UNSURE, feasible
         for k in wanted:
             if codes[k] == 1:
-                return k
-        return UNSURE  # unreachable: wanted holds the block's first admissible point
-    return NO_POINT
+                return k, feasible
+        return UNSURE, feasible  # unreachable: wanted holds the block's first admissible point
+    return NO_POINT, feasible

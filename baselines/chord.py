@@ -71,6 +71,10 @@ class ChordCandidates:
             answer = self._best_unchecked(earliest_s, prefer)
             if answer is not kernels.UNSURE:
                 return answer
+        else:
+            answer = self._best_compiled(earliest_s, prefer, admissible)
+            if answer is not kernels.UNSURE:
+                return answer
         ranking = self.ranking()
         if ranking is None:
             return self.best_by_arrays(earliest_s, prefer, admissible)
@@ -88,33 +92,36 @@ class ChordCandidates:
         if self._answer is not None and self._answer[0] == key:
             config, point, dexterity, time_to_point, count = self._answer[1]
             return config.copy(), point, dexterity, time_to_point, count
-        answer = self._best_compiled(first, feasible, prefer, admissible)
-        if answer is kernels.UNSURE:
-            answer = self._best(first, feasible, prefer, admissible, earliest_s)
+        answer = self._best(first, feasible, prefer, admissible, earliest_s)
         self._answer = (key, answer)
         if answer is None:
             return None
         config, point, dexterity, time_to_point, count = answer
         return config.copy(), point, dexterity, time_to_point, count
 
-    def _best_compiled(
-        self, first: int, feasible: int, prefer: np.ndarray | None, admissible: AdmissibleMemo | None
-    ) -> Any:
-        """:meth:`_best` by :func:`baselines.checked_search.best_checked` for cpc's combined check
-        (``kernels.UNSURE``: another check, or a question the compiled search hands back)."""
-        if admissible is None or not isinstance(admissible.check, CombinedCheck):
+    def _best_compiled(self, earliest_s: float, prefer: np.ndarray | None, admissible: AdmissibleMemo) -> Any:
+        """:meth:`best` by :func:`baselines.checked_search.best_checked`, for cpc's combined check.
+
+        ``kernels.UNSURE`` for another check, a grid whose ranking the kernel did not give, or a question
+        the compiled search hands back: then the ranked search answers.
+        """
+        if self.ranked is None or not isinstance(admissible.check, CombinedCheck):
             return kernels.UNSURE
-        ok_index, ranked, _, _ = self._ranking
-        order = self.ranked if self.ranked is not None and len(self.ranked) == len(ok_index) else np.array(ranked)
+        reach_s = max(earliest_s, 0.0) * self.speed
+        if reach_s != reach_s:
+            return None  # NaN: no point passes the comparison
         has_prefer = prefer is not None
         p1, p2 = (float(prefer[0]), float(prefer[1])) if has_prefer else (0.0, 0.0)
-        i = checked_search.best_checked(
-            order, self.dexterity, self.t1, self.t2, self.s_values, first, feasible, has_prefer, p1, p2, TIE_BAND,
-            UNSURE_GAP_REL, ADMISSIBLE_BLOCK, admissible.codes, *admissible.check.arguments,
+        i, feasible = checked_search.best_checked(
+            self.ranked, self.dexterity, self.t1, self.t2, self.s_values, self.ok, reach_s, has_prefer, p1, p2,
+            TIE_BAND, UNSURE_GAP_REL, ADMISSIBLE_BLOCK, admissible.codes, *admissible.check.arguments,
         )  # fmt: skip
         if i == kernels.UNSURE:
             return kernels.UNSURE
-        return None if i == kernels.NO_POINT else self._answer_at(i, feasible)
+        if i == kernels.NO_POINT:
+            return None
+        time_to_point = float(self.s_values[i]) / self.speed
+        return np.array([self.t1[i], self.t2[i]]), self.points[i], float(self.dexterity[i]), time_to_point, feasible
 
     def _best_unchecked(self, earliest_s: float, prefer: np.ndarray | None) -> Any:
         """:meth:`best` with no admissibility check, compiled (:func:`baselines.kernels.best_unchecked`).

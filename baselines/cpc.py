@@ -190,21 +190,10 @@ class CPCPolicy(CapturePolicy):
         use = (self.tip_first, self.avoid_arm_in_path, self.collision_aware)
         if not any(use):
             return None
-        (p_x, p_y), (v_x, v_y) = p.tolist(), v.tolist()
-        speed, d_x, d_y = admissibility.unit_direction(v_x, v_y)
-        tip, path, contact_values = (a.copy() for a in self._check_templates)
-        at = admissibility.INDEX
-        tip[at["tip", "attitude"]], tip[at["tip", "start_x"]], tip[at["tip", "start_y"]] = attitude, p_x, p_y
-        tip[at["tip", "d_x"]], tip[at["tip", "d_y"]] = d_x, d_y
-        path[at["path", "a0"]] = float(attitude) - math.atan2(d_y, d_x)
-        path[at["path", "start_s"]], path[at["path", "start_h"]] = p_x * d_x + p_y * d_y, p_y * d_x - p_x * d_y
-        j0, j1 = r.joint_angles.tolist()
-        dynamic = {
-            "speed": speed, "v_x": v_x, "v_y": v_y, "start_x": p_x, "start_y": p_y, "attitude_now": r.base_attitude,
-            "attitude_goal": r.base_attitude + wrap_angle(attitude - r.base_attitude), "j0": j0, "j1": j1,
-        }  # fmt: skip
-        for key, value in dynamic.items():
-            contact_values[at["contact", key]] = value
+        (p_x, p_y), (v_x, v_y), (j0, j1) = p.tolist(), v.tolist(), r.joint_angles.tolist()
+        tip, path, contact_values = admissibility.question_parameters(
+            *self._check_templates, p_x, p_y, v_x, v_y, float(attitude), float(r.base_attitude), j0, j1
+        )
         _, outline_weights, lengths = contact._outline_weights(self.model, self.knowledge.params)
         return admissibility.CombinedCheck(
             use, tip, path, self._arm_weights, contact_values, outline_weights, lengths, in_limit,
