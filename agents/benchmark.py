@@ -30,9 +30,10 @@ from .vector_rollout import DEFAULT_VEC_ENVS
 
 DEFAULT_ENVS = ("SpaceCapture-CaseA-v1", "SpaceCapture-CaseB-v1", "SpaceCapture-CaseC-v1", "SpaceCapture-Random-v1")
 DEFAULT_POLICIES = ("cpc", "cpc-paper", "gjm", "attitude-hold", "zero")
-# Cost of a pair, in rank: cpc's planner is the dearest per decision, zero's the cheapest (python -m
-# baselines.bench); a model zip, unknown here, ranks above cpc.
-COST_RANK = {"zero": 0, "gjm": 1, "cpc-paper": 2, "attitude-hold": 3, "cpc": 4}
+# Cost of a pair's cell, in rank, from the full benchmark's cell times (100 episodes, 2026-12-22, e6c6d21:
+# cpc ≈ 42 s, gjm 32 — its long episodes —, attitude-hold and cpc-paper 26, zero 23); a model zip,
+# unknown here, ranks above cpc.
+COST_RANK = {"zero": 0, "cpc-paper": 1, "attitude-hold": 2, "gjm": 3, "cpc": 4}
 
 
 def is_learner_id(env_id: str) -> bool:

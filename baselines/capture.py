@@ -168,7 +168,7 @@ class CapturePolicy(Policy):
             },
         )
         # The compiled decision serves torque mode only (rate mode's action is rate_action's, in Python).
-        self.compiled_kind = self.compiled_law if k.control_mode == "torque" and self.compiled_decision_fits() else None
+        self.compiled_kind = self.compiled_decision_kind() if k.control_mode == "torque" else None
         self.reset()
 
     def reset(self) -> None:
@@ -189,9 +189,9 @@ class CapturePolicy(Policy):
         self._state: tuple[Reading, np.ndarray] | None = None  # this decision's reading as [θ0, ω0, Θ, Θ̇]
 
     # --- hooks for the variants ---------------------------------------------------------
-    def compiled_decision_fits(self) -> bool:
-        """Whether this instance's switches are all ones :func:`baselines.compiled_decision.decide` has."""
-        return True
+    def compiled_decision_kind(self) -> int | None:
+        """The kind of :func:`baselines.compiled_decision.decide` this instance's switches fit (None: none)."""
+        return self.compiled_law
 
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
         """Base attitude to capture at (rad), or None for no attitude control."""
@@ -252,6 +252,10 @@ class CapturePolicy(Policy):
         best = self.capture_target(r, p, v, attitude_for_arm)
         if best is None:
             return self.no_capture_point(r, mass, goal)
+        return self.plan_to_capture(r, mass, goal, best)
+
+    def plan_to_capture(self, r: Reading, mass: np.ndarray, goal: float | None, best: CaptureChoice) -> np.ndarray:
+        """The decision's rest once it has a capture point ``best``: t_left (eq 35), the plan and the torques."""
         gain = planning.ramp_gain(self.t - WARMUP_STEPS * self.dt)
 
         config, point, dexterity, time_to_point, feasible = best

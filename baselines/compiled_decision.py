@@ -43,6 +43,7 @@ from .robot_model import Reading
 HOLD_ATTITUDE = 0  # attitude-hold: the initial attitude; the chord's best point
 RENDEZVOUS = 1  # cpc-paper: θ0_bst (eq 28); the chord's best point
 GWS_AIM = 2  # gjm: no attitude goal; the middle of the path's chord with the GWS
+GIVEN_CHOICE = 3  # cpc: θ0_bst (eq 28); the capture point its Python search finds (decide's ``choice``)
 
 # decide's outcomes
 FALLBACK = -1  # a question the kernel cannot call: the Python decision decides (nothing was changed)
@@ -50,6 +51,7 @@ HOLD = 0  # the estimate is not yet good enough to plan on: hold still
 CASE_D = 1  # the path never enters the RWS: hold still, nothing planned
 NO_POINT = 2  # no feasible capture point: turn the base, keep the arm still
 CAPTURE = 3  # a capture point: the plan of eqs 35–52
+NEEDS_CHOICE = 4  # GIVEN_CHOICE without a choice: the caller's search must find the capture point (nothing changed)
 
 # decide's switches (beside plan_rates'), in the order of its ``flags`` array
 FLAGS = ("wait_for_estimate", "tie_to_previous_plan", "terminal_tracking", "uses_wheel", "arm_torque_cut")
@@ -112,6 +114,7 @@ def decide(
     numbers: np.ndarray,
     gains: np.ndarray,
     torque_limits: np.ndarray,
+    choice: np.ndarray,
 ) -> tuple[int, int, float, float, float, float, float, float, float, float, float, float, int, bool, bool, float,
            float, float]:  # fmt: skip
     """(outcome, case index, action ×3, goal (NaN: none), Θ_bst ×2, p_bst ×2, D, t_left (s), N', terminal,
@@ -122,8 +125,10 @@ def decide(
     ``t``: the policy's clock (s); ``plan_config``: the previous Θ_bst (NaN: none); ``planned_attitude``:
     the previous θ0d (NaN: none); ``memory``: plan_rates' (its ω0d entry is the previous ω0d), written
     only when the outcome is CAPTURE; ``switches``, ``constants``: plan_rates'; ``flags``, ``numbers``:
-    in the order of :data:`FLAGS`, :data:`NUMBERS`; ``gains``, ``torque_limits``: torque_action's.
-    Outcomes other than CAPTURE carry no capture point (zeros) and, for HOLD and CASE_D, no goal.
+    in the order of :data:`FLAGS`, :data:`NUMBERS`; ``gains``, ``torque_limits``: torque_action's;
+    ``choice``: for GIVEN_CHOICE, [given (0: not yet, NEEDS_CHOICE is answered with the case and goal),
+    Θ_bst ×2, p_bst ×2, D, time to p_bst (s), N'] (a search that found none leaves the decision to the
+    caller).  Outcomes other than CAPTURE carry no capture point (zeros) and, for HOLD and CASE_D, no goal.
     """
     wait, tie, tracking, uses_wheel, cut = flags[0], flags[1], flags[2], flags[3], flags[4]
     dt, b0 = constants[0], constants[9]
@@ -146,11 +151,19 @@ def decide(
         else:
             if kind == HOLD_ATTITUDE:
                 goal = initial_attitude
-            elif kind == RENDEZVOUS:
+            elif kind == RENDEZVOUS or kind == GIVEN_CHOICE:
                 goal = rendezvous(p_x, p_y, v_x, v_y)[0]
             found = False
             time_to_point = 0.0
-            if kind == GWS_AIM:
+            if kind == GIVEN_CHOICE:
+                if choice[0] == 0.0:
+                    return NEEDS_CHOICE, case, 0.0, 0.0, 0.0, goal, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, terminal, False, \
+                        nan, 0.0, nan  # fmt: skip
+                found = True
+                c1, c2, point_x, point_y, dexterity, time_to_point = choice[1], choice[2], choice[3], choice[4], \
+                    choice[5], choice[6]  # fmt: skip
+                feasible = int(choice[7])
+            elif kind == GWS_AIM:
                 found, point_x, point_y, time_to_point = gws_aim(p_x, p_y, v_x, v_y, numbers[9])
                 c1, c2, feasible = values[2], values[3], 1
             else:
@@ -220,6 +233,9 @@ def pack(flags: Mapping[str, bool], numbers: Mapping[str, float]) -> tuple[np.nd
     )
 
 
+_NO_CHOICE = np.zeros(8)  # decide's ``choice`` when the kind does not take one, or before the search
+
+
 def fast_act(policy: Any, r: Reading, mass: np.ndarray) -> np.ndarray | None:
     """The rest of a ``CapturePolicy``'s ``act`` after its mass matrix, by :func:`decide`, applied to its state
     as ``act`` would; None: the Python decision decides (nothing was changed)."""
@@ -238,16 +254,29 @@ def fast_act(policy: Any, r: Reading, mass: np.ndarray) -> np.ndarray | None:
     _, diff, mm, _ = policy._dynamics
     planned_attitude = policy._planned_attitude
     initial = policy.initial_attitude
-    (outcome, case, a0, a1, a2, goal, c1, c2, x, y, dexterity, t_left, feasible, terminal, yielded, error, omega0_d,
-     attitude_d) = decide(
+    args = (
         policy.compiled_kind, r.values, flt.x, flt.P, flt.updates, mass, mm, diff, policy.model.coupling, policy.t,
         math.nan if initial is None else initial, plan_config, policy.terminal,
         math.nan if planned_attitude is None else planned_attitude, memory, policy._plan_switches,
         policy._plan_constants, policy._decision_flags, policy._decision_numbers, policy._control_gains,
         policy._torque_limits,
     )  # fmt: skip
+    (outcome, case, a0, a1, a2, goal, c1, c2, x, y, dexterity, t_left, feasible, terminal, yielded, error, omega0_d,
+     attitude_d) = decide(*args, _NO_CHOICE)  # fmt: skip
     if outcome == FALLBACK:
         return None
+    if outcome == NEEDS_CHOICE:  # cpc: its own search, then the rest of the decision compiled
+        plan.case = clearance.CASES[case]
+        best = policy.capture_target(r, flt.position, flt.velocity, goal)
+        if best is None:
+            return policy.no_capture_point(r, mass, goal)
+        config, point, dexterity, time_to_point, feasible = best
+        (p0, p1), (q0, q1) = config.tolist(), np.asarray(point).tolist()
+        choice = np.array([1.0, p0, p1, q0, q1, dexterity, time_to_point, feasible])
+        (outcome, case, a0, a1, a2, goal, c1, c2, x, y, dexterity, t_left, feasible, terminal, yielded, error,
+         omega0_d, attitude_d) = decide(*args, choice)  # fmt: skip
+        if outcome == FALLBACK:  # (the same reading gives the same case: not seen, but the Python rest is exact)
+            return policy.plan_to_capture(r, mass, goal, best)
     goal_or_none = None if goal != goal else goal
     if outcome == CASE_D:
         policy.plan = Plan(case="D", replans=policy.replans)

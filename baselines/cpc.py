@@ -110,12 +110,13 @@ class CPCPolicy(CapturePolicy):
         self._evasion_t = -np.inf  # s, when it was searched
         self._elbow: float | None = None  # both_elbows: the branch adopted (None: the arm's current one)
 
-    compiled_law = compiled_decision.RENDEZVOUS
-
-    def compiled_decision_fits(self) -> bool:
-        """The compiled decision asks the chord one question with no admissibility check (as cpc-paper does)."""
+    def compiled_decision_kind(self) -> int | None:
+        """With one question of the chord and no admissibility check (as cpc-paper asks) the compiled decision
+        finds the capture point itself (``RENDEZVOUS``); else :meth:`capture_target` finds it and the rest is
+        compiled (``GIVEN_CHOICE``)."""
         checked = self.avoid_arm_in_path or self.tip_first or self.collision_aware
-        return not (checked or self.reach_in_time or self.both_elbows)
+        simple = not (checked or self.reach_in_time or self.both_elbows)
+        return compiled_decision.RENDEZVOUS if simple else compiled_decision.GIVEN_CHOICE
 
     def attitude_goal(self, r: Reading, p: np.ndarray, v: np.ndarray) -> float | None:
         return planning.rendezvous_attitude(p, v)[0]  # eqs 27–28

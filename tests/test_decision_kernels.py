@@ -432,7 +432,7 @@ def _episode_actions(env, policy, seed):
     return actions, record
 
 
-@pytest.mark.parametrize("name", ["attitude-hold", "gjm", "cpc-paper"])
+@pytest.mark.parametrize("name", ["attitude-hold", "gjm", "cpc-paper", "cpc"])
 def test_compiled_decision_is_the_python_decision(name, monkeypatch):
     """Whole episodes: the compiled decision, the Python one, and the compiled one handing random decisions
     back to the Python one (as it does at an edge or a tie) give the same actions and plans, bit for bit."""
@@ -467,19 +467,24 @@ def test_compiled_decision_is_the_python_decision(name, monkeypatch):
             mp.setattr(compiled_decision, "decide", handing_back)
             assert _episode_actions(env, make_policy(name, env), seed) == expected
         env.close()
-    wanted = {compiled_decision.HOLD, compiled_decision.CASE_D, compiled_decision.CAPTURE}
-    assert wanted <= outcomes  # the outcomes these episodes reach (attitude-hold's Case C: no point, too)
+    # the outcomes these episodes reach (attitude-hold's Case C: no point, too; cpc's episodes end before Case D)
+    wanted = {compiled_decision.HOLD, compiled_decision.CAPTURE}
+    wanted.add(compiled_decision.NEEDS_CHOICE if name == "cpc" else compiled_decision.CASE_D)
+    assert wanted <= outcomes
 
 
 def test_compiled_decision_serves_only_what_it_has():
-    """cpc with its admissibility checks, and rate mode, keep the Python decision."""
+    """cpc with its admissibility checks finds its capture point in Python; rate mode keeps the Python decision."""
+    from baselines import compiled_decision
+
     env = gym.make("SpaceCapture-CaseA-v1")
-    assert make_policy("cpc", env).compiled_kind is None
-    assert make_policy("cpc-paper", env, avoid_arm_in_path=True).compiled_kind is None
-    assert make_policy("cpc-paper", env, terminal_tracking=True).compiled_kind is not None
+    assert make_policy("cpc", env).compiled_kind == compiled_decision.GIVEN_CHOICE
+    assert make_policy("cpc-paper", env, avoid_arm_in_path=True).compiled_kind == compiled_decision.GIVEN_CHOICE
+    assert make_policy("cpc-paper", env, terminal_tracking=True).compiled_kind == compiled_decision.RENDEZVOUS
+    assert make_policy("cpc-paper", env).compiled_kind == compiled_decision.RENDEZVOUS
     env.close()
     env = gym.make("SpaceCapture-CaseA-Learn-v1")
-    assert all(make_policy(name, env).compiled_kind is None for name in ("attitude-hold", "gjm", "cpc-paper"))
+    assert all(make_policy(name, env).compiled_kind is None for name in ("attitude-hold", "gjm", "cpc-paper", "cpc"))
     env.close()
 
 
