@@ -353,6 +353,8 @@ def paper_runs():
 
     The rates of a decision with a capture point come from the compiled plan (``decision_kernels.plan_rates``,
     eqs 47–51 then the arm-momentum slew); those of a decision without one from ``planning.limit_joint_rates``.
+    The policy runs its Python decision, where both are called from Python and can be recorded (the compiled
+    decision, which calls plan_rates inside one kernel, gives the same actions: tests/test_decision_kernels.py).
     """
     planned = []
     original = planning.limit_joint_rates
@@ -378,6 +380,7 @@ def paper_runs():
         for seed in (0, 1, 2):
             env = _make_paper_env()
             policy = make_policy("cpc", env)
+            policy.compiled_kind = None  # the Python decision, whose plan_rates calls the spy sees
             planned.clear()
             info, steps = _run_episode(env, policy, seed)
             runs[seed] = {"info": info, "steps": steps, "plan": copy.deepcopy(policy.plan), "planned": list(planned)}
