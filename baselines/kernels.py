@@ -17,7 +17,7 @@ identical, field for field, to those of the code before (README, "The full scrip
 
 ``error_model="numpy"``: a division by zero gives inf or NaN as in numpy, not an exception.
 ``cache=True`` keeps the machine code beside this file (``__pycache__``), so a new process loads it
-instead of compiling again (the first run in a new checkout compiles them, ≈ 5 s).
+instead of compiling again (a new checkout's first run compiles these and the decision kernels, ≈ 35 s).
 """
 
 from __future__ import annotations
