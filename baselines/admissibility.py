@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -79,30 +80,29 @@ def _subset(values: np.ndarray, keep: np.ndarray) -> np.ndarray:
     return values[np.flatnonzero(keep)]
 
 
-@njit(cache=True, error_model="numpy")
-def combined_verdicts(
-    t1: np.ndarray,
-    t2: np.ndarray,
-    s: np.ndarray,
-    use: np.ndarray,
-    tip: np.ndarray,
-    path: np.ndarray,
-    path_weights: np.ndarray,
-    contact: np.ndarray,
-    outline_weights: np.ndarray,
-    lengths: np.ndarray,
-    in_limit: bool,
-    edge_margin: float,
-) -> tuple[np.ndarray, bool]:
-    """(mask of the points every check in ``use`` = [tip first, arm path, contact] keeps; decided).
+class CheckArguments(NamedTuple):
+    """What :func:`combined_verdicts` asks of a question set, beside the points (numba takes it whole)."""
 
-    The checks in that order, each on the points the earlier ones kept (as ``cpc._all_of``).  ``tip``,
-    ``path``, ``contact``: the parameters of :data:`TIP`, :data:`PATH`, :data:`CONTACT`; ``path_weights``:
-    the arm points' weights (joint 1, joint 2, wrist); ``outline_weights``, ``lengths``: the contact
-    test's.  The contact test's arm travel to (θ1, θ2) is the margin times the larger joint gap (the
-    plain difference if ``in_limit``, else the short way round) over the rate.  Not decided: a kernel
-    handed a point back; the caller then asks the checks themselves.
+    use: np.ndarray  # bool [tip first, arm path, contact]: the checks switched on
+    tip: np.ndarray  # the parameters of TIP
+    path: np.ndarray  # the parameters of PATH
+    path_weights: np.ndarray  # W (3×3) of joint 1, joint 2 and the wrist
+    contact: np.ndarray  # the parameters of CONTACT
+    outline_weights: np.ndarray  # the contact test's W (3×3) and link lengths (2, m)
+    lengths: np.ndarray
+    in_limit: bool  # the arm's travel timed along the in-limit joint path (else the short way round)
+    edge_margin: float  # m: a distance this near its clearance is handed back
+
+
+@njit(cache=True, error_model="numpy")
+def combined_verdicts(t1: np.ndarray, t2: np.ndarray, s: np.ndarray, checks: CheckArguments) -> tuple[np.ndarray, bool]:
+    """(mask of the points every check in ``checks.use`` = [tip first, arm path, contact] keeps; decided).
+
+    The checks in that order, each on the points the earlier ones kept (as ``cpc._all_of``).  The contact
+    test's arm travel to (θ1, θ2) is the margin times the larger joint gap over the rate.  Not decided: a
+    kernel handed a point back; the caller then asks the checks themselves.
     """
+    use, tip, path, path_weights, contact, outline_weights, lengths, in_limit, edge_margin = checks
     keep = np.ones(len(t1), np.bool_)
     if use[0]:
         verdicts, decided = kernels.wrist_path_end_verdicts(
@@ -156,26 +156,13 @@ class CombinedCheck:
     ``plain()`` builds the checks themselves (the closures), asked where the kernels hand a batch back.
     """
 
-    def __init__(
-        self,
-        use: tuple[bool, bool, bool],
-        tip: np.ndarray,
-        path: np.ndarray,
-        path_weights: np.ndarray,
-        contact: np.ndarray,
-        outline_weights: np.ndarray,
-        lengths: np.ndarray,
-        in_limit: bool,
-        edge_margin: float,
-        plain: Callable[[], Check],
-    ) -> None:
-        self._args = (np.array(use), tip, path, path_weights, contact, outline_weights, lengths, in_limit, edge_margin)
-        self.arguments = self._args  # combined_verdicts' arguments after the points (for the compiled search)
+    def __init__(self, checks: CheckArguments, plain: Callable[[], Check]) -> None:
+        self.checks = checks
         self._plain_factory = plain
         self._plain: Check | None = None
 
     def __call__(self, t1: np.ndarray, t2: np.ndarray, s: np.ndarray) -> np.ndarray:
-        keep, decided = combined_verdicts(t1, t2, s, *self._args)
+        keep, decided = combined_verdicts(t1, t2, s, self.checks)
         if decided:
             return keep
         if self._plain is None:

@@ -273,10 +273,7 @@ class CapturePolicy(Policy):
         # switched on): one compiled call, then eq 53's.
         switches = self._plan_switches
         switches[0] = self.terminal
-        memory = self._plan_memory
-        memory[0], memory[1] = self._rel_integral.tolist()
-        memory[2], memory[3] = self._rates_prev.tolist()
-        memory[4] = self._omega0_d_prev
+        memory = self.plan_memory()
         c1, c2 = config.tolist()
         omega0_d, error, rate_1, rate_2 = decision_kernels.plan_rates(
             self._state_array(r), r.end_effector, self.filter.x, mass, math.nan if goal is None else float(goal),
@@ -404,6 +401,14 @@ class CapturePolicy(Policy):
         else:
             self._planned_attitude = None
         return action
+
+    def plan_memory(self) -> np.ndarray:
+        """plan_rates' memory filled from this policy's state: [∫gap (2), previous Θ̇d (2), previous ω0d]."""
+        memory = self._plan_memory
+        memory[0], memory[1] = self._rel_integral.tolist()
+        memory[2], memory[3] = self._rates_prev.tolist()
+        memory[4] = self._omega0_d_prev
+        return memory
 
     def _state_array(self, r: Reading) -> np.ndarray:
         """[θ0, ω0, θ1, θ2, θ̇1, θ̇2] of ``r``, built once per reading."""

@@ -17,37 +17,21 @@ import math
 import numpy as np
 from numba import njit
 
-from .admissibility import combined_verdicts
-from .kernels import NO_POINT, UNSURE
+from .admissibility import CheckArguments, combined_verdicts
+from .kernels import NO_POINT, UNSURE, first_reached
 
 UNKNOWN = -1  # a point's verdict not yet asked
 
 
 @njit(cache=True, error_model="numpy")
 def _ask(
-    index: np.ndarray,
-    codes: np.ndarray,
-    t1: np.ndarray,
-    t2: np.ndarray,
-    s: np.ndarray,
-    use: np.ndarray,
-    tip: np.ndarray,
-    path: np.ndarray,
-    path_weights: np.ndarray,
-    contact: np.ndarray,
-    outline_weights: np.ndarray,
-    lengths: np.ndarray,
-    in_limit: bool,
-    edge_margin: float,
+    index: np.ndarray, codes: np.ndarray, t1: np.ndarray, t2: np.ndarray, s: np.ndarray, checks: CheckArguments
 ) -> bool:
     """Fill in ``codes`` (1 kept, 0 dropped) of the points of ``index`` not yet asked; False: not decided."""
     todo = np.array([i for i in index if codes[i] == UNKNOWN], dtype=np.int64)
     if len(todo) == 0:
         return True
-    keep, decided = combined_verdicts(
-        t1[todo], t2[todo], s[todo], use, tip, path, path_weights, contact, outline_weights, lengths, in_limit,
-        edge_margin,
-    )  # fmt: skip
+    keep, decided = combined_verdicts(t1[todo], t2[todo], s[todo], checks)
     if not decided:
         return False
     for j in range(len(todo)):
@@ -105,15 +89,7 @@ def best_checked(
     unsure_gap: float,
     block: int,
     codes: np.ndarray,
-    use: np.ndarray,
-    tip: np.ndarray,
-    path: np.ndarray,
-    path_weights: np.ndarray,
-    contact: np.ndarray,
-    outline_weights: np.ndarray,
-    lengths: np.ndarray,
-    in_limit: bool,
-    edge_margin: float,
+    checks: CheckArguments,
 ) -> tuple[int, int]:
     """(the index ``ChordCandidates.best`` chooses, or ``kernels.NO_POINT`` (none admissible) or
     ``kernels.UNSURE``; the feasible points) among the grid's points the target reaches from ``reach_s``
@@ -121,23 +97,17 @@ def best_checked(
 
     ``ranked``: the grid's feasible points by D (``values``) descending, equal D by index; ``ok``: its
     reachable points; ``codes``: each point's verdict (``UNKNOWN``, 1, 0), filled in as asked and kept by
-    the caller for its next question; the rest: :func:`baselines.admissibility.combined_verdicts`'.
+    the caller for its next question; ``checks``: what :func:`baselines.admissibility.combined_verdicts` asks.
     A grid not ascending in s is UNSURE (the ranked search decides).
     """
-    n = len(s)
-    if n >= 2 and not (s[1] >= s[0] and s[n - 1] >= s[n - 2]):
+    n, first = len(s), first_reached(s, reach_s)
+    if first == UNSURE:
         return UNSURE, 0
-    first = n
-    for i in range(n):
-        if s[i] >= reach_s:  # bisect_left on the ascending grid
-            first = i
-            break
     feasible = 0
     for i in range(first, n):
         feasible += ok[i]
     if feasible == 0:
         return NO_POINT, 0
-    checks = (use, tip, path, path_weights, contact, outline_weights, lengths, in_limit, edge_margin)
     order = np.array([i for i in ranked if i >= first], dtype=np.int64)
     start = 0
     while start < feasible:
@@ -147,13 +117,13 @@ def best_checked(
         points = order[start : min(end, feasible)].copy()
         wanted, sure = _wanted(points, values, t1, t2, has_prefer, prefer_1, prefer_2, tie_band, unsure_gap)
         head = points[:1].copy() if not sure or wanted[0] == points[0] else np.array([points[0], wanted[0]])
-        if not _ask(head, codes, t1, t2, s, *checks):
+        if not _ask(head, codes, t1, t2, s, checks):
             return UNSURE, feasible
         if codes[points[0]] == 1:
             if sure and codes[head[-1]] == 1:
                 return wanted[0], feasible
         else:
-            if not _ask(points[1:], codes, t1, t2, s, *checks):
+            if not _ask(points[1:], codes, t1, t2, s, checks):
                 return UNSURE, feasible
             found = -1
             for pos in range(1, len(points)):
@@ -166,7 +136,7 @@ def best_checked(
             wanted, sure = _wanted(points[found:], values, t1, t2, has_prefer, prefer_1, prefer_2, tie_band, unsure_gap)
         if not sure:
             return UNSURE, feasible  # two gaps too near to order: the ranked search lets numpy decide
-        if not _ask(wanted, codes, t1, t2, s, *checks):
+        if not _ask(wanted, codes, t1, t2, s, checks):
             return UNSURE, feasible
         for k in wanted:
             if codes[k] == 1:

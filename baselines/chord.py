@@ -114,7 +114,7 @@ class ChordCandidates:
         p1, p2 = (float(prefer[0]), float(prefer[1])) if has_prefer else (0.0, 0.0)
         i, feasible = checked_search.best_checked(
             self.ranked, self.dexterity, self.t1, self.t2, self.s_values, self.ok, reach_s, has_prefer, p1, p2,
-            TIE_BAND, UNSURE_GAP_REL, ADMISSIBLE_BLOCK, admissible.codes, *admissible.check.arguments,
+            TIE_BAND, UNSURE_GAP_REL, ADMISSIBLE_BLOCK, admissible.codes, admissible.check.checks,
         )  # fmt: skip
         if i == kernels.UNSURE:
             return kernels.UNSURE
@@ -348,6 +348,28 @@ class AdmissibleMemo:
         return [verdicts[i] for i in index]
 
 
+def line_arguments(
+    vm: VirtualManipulator,
+    base_attitude: float,
+    point: np.ndarray,
+    velocity: np.ndarray,
+    elbow_sign: float,
+    joint_min: tuple[float, float],
+    joint_max: tuple[float, float],
+    n_points: int = CHORD_POINTS,
+) -> tuple:
+    """:func:`baselines.decision_kernels.chord_on_line`'s arguments for this line, attitude and elbow branch."""
+    (p_x, p_y), (v_x, v_y) = np.asarray(point, dtype=float).tolist(), np.asarray(velocity, dtype=float).tolist()
+    # θ2 = ±arccos(·) lies in [0, π] (elbow up) or [−π, 0]: a limit beyond that side cannot drop a point.
+    test_t2_min = elbow_sign < 0 or joint_min[1] > 0.0
+    test_t2_max = elbow_sign >= 0 or joint_max[1] < 0.0
+    return (
+        float(vm.b0_hat), float(vm.L1_hat), float(vm.L2_hat), float(base_attitude), p_x, p_y, v_x, v_y,
+        bool(elbow_sign < 0), float(joint_min[0]), float(joint_max[0]), float(joint_min[1]), float(joint_max[1]),
+        bool(test_t2_min), bool(test_t2_max), int(n_points), CHORD_SHRINK,
+    )  # fmt: skip
+
+
 def chord_candidates(
     vm: VirtualManipulator,
     base_attitude: float,
@@ -364,15 +386,8 @@ def chord_candidates(
     computed by the same operations in one compiled pass (:func:`baselines.kernels.chord_grid`; D reuses
     the inverse kinematics' sin θ2 and cos θ2).
     """
-    (p_x, p_y), (v_x, v_y) = np.asarray(point, dtype=float).tolist(), np.asarray(velocity, dtype=float).tolist()
-    # θ2 = ±arccos(·) lies in [0, π] (elbow up) or [−π, 0]: a limit beyond that side cannot drop a point.
-    test_t2_min = elbow_sign < 0 or joint_min[1] > 0.0
-    test_t2_max = elbow_sign >= 0 or joint_max[1] < 0.0
-    found, speed, s_values, points, t1, t2, ok, dexterity, ranked = decision_kernels.chord_on_line(
-        float(vm.b0_hat), float(vm.L1_hat), float(vm.L2_hat), float(base_attitude), p_x, p_y, v_x, v_y,
-        bool(elbow_sign < 0), float(joint_min[0]), float(joint_max[0]), float(joint_min[1]), float(joint_max[1]),
-        bool(test_t2_min), bool(test_t2_max), int(n_points), CHORD_SHRINK,
-    )  # fmt: skip
+    line = line_arguments(vm, base_attitude, point, velocity, elbow_sign, joint_min, joint_max, n_points)
+    found, speed, s_values, points, t1, t2, ok, dexterity, ranked = decision_kernels.chord_on_line(*line)
     if not found:
         return None
     return ChordCandidates(speed, s_values, points, t1, t2, ok, dexterity, ranked)
@@ -397,13 +412,10 @@ def best_unchecked_capture(
     """
     has_prefer = prefer is not None
     p1, p2 = (float(prefer[0]), float(prefer[1])) if has_prefer else (0.0, 0.0)
-    (p_x, p_y), (v_x, v_y) = point.tolist(), velocity.tolist()
+    line = line_arguments(vm, base_attitude, point, velocity, elbow_sign, joint_min, joint_max, n_points)
     i, feasible, t1, t2, x, y, dexterity, time_to_point = decision_kernels.best_on_chord(
-        float(vm.b0_hat), float(vm.L1_hat), float(vm.L2_hat), float(base_attitude), p_x, p_y, v_x, v_y,
-        bool(elbow_sign < 0), float(joint_min[0]), float(joint_max[0]), float(joint_min[1]), float(joint_max[1]),
-        bool(elbow_sign < 0 or joint_min[1] > 0.0), bool(elbow_sign >= 0 or joint_max[1] < 0.0),
-        int(n_points), CHORD_SHRINK, max(earliest_s, 0.0), has_prefer, p1, p2, TIE_BAND, UNSURE_GAP_REL,
-    )  # fmt: skip
+        line, max(earliest_s, 0.0), has_prefer, p1, p2, TIE_BAND, UNSURE_GAP_REL
+    )
     if i >= 0:
         return np.array([t1, t2]), np.array([x, y]), dexterity, time_to_point, feasible
     if i == kernels.UNSURE:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import chord, compiled_decision, decision_kernels
+from . import compiled_decision, decision_kernels, planning
 from .capture import CaptureChoice, CapturePolicy
 from .robot_model import Reading
 
@@ -28,7 +28,7 @@ class AttitudeHoldPolicy(CapturePolicy):
     def capture_target(self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float) -> CaptureChoice | None:
         lim = self.knowledge.limits
         elbow = 1.0 if r.joint_angles[1] >= 0 else -1.0
-        return chord.best_unchecked_capture(  # one question of the chord: compiled whole
+        return planning.best_capture_configuration(
             self.vm,
             attitude,
             p,

@@ -26,7 +26,6 @@ from numba import njit
 
 from . import clearance, kernels
 from .decision_kernels import (
-    NO_CHORD,
     _py_max,
     best_on_chord,
     gws_aim,
@@ -167,21 +166,21 @@ def decide(
                 found, point_x, point_y, time_to_point = gws_aim(p_x, p_y, v_x, v_y, numbers[9])
                 c1, c2, feasible = values[2], values[3], 1
             else:
-                has_prefer = tie
                 prefer_1, prefer_2 = plan_config[0], plan_config[1]
                 if tie and prefer_1 != prefer_1:  # no previous Θ_bst: ties go toward the current Θ
                     prefer_1, prefer_2 = values[2], values[3]
                 down = not joint_2 >= 0
                 t2_min, t2_max = numbers[14], numbers[15]
+                line = (b0, constants[10], constants[11], goal, p_x, p_y, v_x, v_y, down, numbers[12], numbers[13],
+                        t2_min, t2_max, down or t2_min > 0.0, (not down) or t2_max < 0.0, int(numbers[16]),
+                        numbers[17])  # fmt: skip
                 i, feasible, c1, c2, point_x, point_y, dexterity, time_to_point = best_on_chord(
-                    b0, constants[10], constants[11], goal, p_x, p_y, v_x, v_y, down, numbers[12], numbers[13],
-                    t2_min, t2_max, down or t2_min > 0.0, (not down) or t2_max < 0.0, int(numbers[16]), numbers[17],
-                    0.0, has_prefer, prefer_1, prefer_2, numbers[18], numbers[19],
-                )  # fmt: skip
+                    line, 0.0, tie, prefer_1, prefer_2, numbers[18], numbers[19]
+                )
                 if i == kernels.UNSURE:
                     return FALLBACK, case, 0.0, 0.0, 0.0, nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, terminal, False, nan, \
                         0.0, nan  # fmt: skip
-                found = i >= 0 and i != NO_CHORD
+                found = i >= 0  # not NO_CHORD, not kernels.NO_POINT
             gain = _ramp_gain(t - numbers[0] * dt, numbers[4])
             has_goal = goal == goal
             if not found:  # CapturePolicy.no_capture_point
@@ -246,10 +245,7 @@ def fast_act(policy: Any, r: Reading, mass: np.ndarray) -> np.ndarray | None:
         plan_config[0] = plan_config[1] = math.nan
     else:
         plan_config[0], plan_config[1] = config.tolist()
-    memory = policy._plan_memory
-    memory[0], memory[1] = policy._rel_integral.tolist()
-    memory[2], memory[3] = policy._rates_prev.tolist()
-    memory[4] = policy._omega0_d_prev
+    memory = policy.plan_memory()
     flt = policy.filter
     _, diff, mm, _ = policy._dynamics
     planned_attitude = policy._planned_attitude

@@ -157,7 +157,7 @@ class CPCPolicy(CapturePolicy):
         args = (self.vm, attitude, p, v, elbow, *self._joint_limits)
         admissible = self.admissibility(r, p, v, attitude, in_limit)
         if admissible is None and not self.reach_in_time:  # one question of the chord: compiled whole
-            answer = chord.best_unchecked_capture(*args, prefer=prefer)
+            answer = planning.best_capture_configuration(*args, prefer=prefer)
             return answer, False, answer is not None
         # One chord grid (inverse kinematics, D) per decision; every question below is asked of it, and
         # each point's admissibility is computed at most once.
@@ -196,10 +196,11 @@ class CPCPolicy(CapturePolicy):
             *self._check_templates, p_x, p_y, v_x, v_y, float(attitude), float(r.base_attitude), j0, j1
         )
         _, outline_weights, lengths = contact._outline_weights(self.model, self.knowledge.params)
-        return admissibility.CombinedCheck(
-            use, tip, path, self._arm_weights, contact_values, outline_weights, lengths, in_limit,
-            clearance_module.EDGE_MARGIN_M, lambda: self.plain_admissibility(r, p, v, attitude, in_limit),
+        checks = admissibility.CheckArguments(
+            np.array(use), tip, path, self._arm_weights, contact_values, outline_weights, lengths, bool(in_limit),
+            clearance_module.EDGE_MARGIN_M,
         )  # fmt: skip
+        return admissibility.CombinedCheck(checks, lambda: self.plain_admissibility(r, p, v, attitude, in_limit))
 
     def _admissibility_templates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The checks' parameters that do not change between decisions; :meth:`admissibility` fills in the rest."""

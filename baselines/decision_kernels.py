@@ -156,23 +156,7 @@ def chord_on_line(
 
 @njit(cache=True, error_model="numpy")
 def best_on_chord(
-    b0: float,
-    l1: float,
-    l2: float,
-    base_attitude: float,
-    p_x: float,
-    p_y: float,
-    v_x: float,
-    v_y: float,
-    elbow_down: bool,
-    t1_min: float,
-    t1_max: float,
-    t2_min: float,
-    t2_max: float,
-    test_t2_min: bool,
-    test_t2_max: bool,
-    n: int,
-    shrink: float,
+    line: tuple,
     reach_s_per_speed: float,
     has_prefer: bool,
     prefer_1: float,
@@ -182,14 +166,11 @@ def best_on_chord(
 ) -> tuple[int, int, float, float, float, float, float, float]:
     """:func:`baselines.chord.chord_candidates` then ``best`` with no admissibility check, in one call.
 
-    The line and grid as :func:`chord_on_line`; ``reach_s_per_speed``: ``max(earliest_s, 0)`` (s).
+    ``line``: :func:`chord_on_line`'s arguments; ``reach_s_per_speed``: ``max(earliest_s, 0)`` (s).
     Returns (index or ``NO_CHORD``/``kernels.NO_POINT``/``kernels.UNSURE``, feasible points, θ1, θ2,
     p_x, p_y, D, time to the point (s)); only an index comes with a point.
     """
-    found, speed, s, points, t1, t2, ok, dexterity, _ = chord_on_line(
-        b0, l1, l2, base_attitude, p_x, p_y, v_x, v_y, elbow_down, t1_min, t1_max, t2_min, t2_max, test_t2_min,
-        test_t2_max, n, shrink,
-    )  # fmt: skip
+    found, speed, s, points, t1, t2, ok, dexterity, _ = chord_on_line(*line)
     if not found:
         return NO_CHORD, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     reach_s = reach_s_per_speed * speed

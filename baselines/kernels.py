@@ -1,19 +1,12 @@
-"""The expert's inner loops, compiled (numba): the chord grid, the clearance tests, the mass matrix.
+"""The expert's inner loops, compiled (numba): the chord grid and search, the clearance tests, the mass matrix.
 
-Each kernel does, per element, what the numpy or scalar Python code it replaced did:
-- the chord grid in the same order of floating-point operations, so it equals
-  ``VirtualManipulator``'s batch functions bit for bit where numpy's sin, cos, arccos and arctan2 are
-  libm's (numba calls libm; numpy's SIMD versions on AVX-512 may differ in the last bits);
-- the three clearance tests within far less than :data:`~baselines.clearance.EDGE_MARGIN_M`: a distance
-  that near its threshold is handed back, marked, to the plain computation, so every verdict stays
-  that of measuring every sample;
-- the mass matrix and the wheel's feed-forward to rounding (their own summation order, M⁻¹'s first
-  row from cofactors).
-
-Why compiled: a decision asks the clearance tests of up to 100 chord points, and in numpy or Python
-each one was tens of small calls (the profile's two leaders were ``contact_free_capture`` and
-``chord_candidates``); here each is one call.  On the full benchmark's 2 000 episodes the records are
-identical, field for field, to those of the code before (README, "The full scripted benchmark").
+Each kernel does, per element, what the numpy or scalar Python code it replaced did: the chord grid
+in the same order of floating-point operations (bit for bit where numpy's sin, cos, arccos and arctan2
+are libm's, as numba's are); the three clearance tests within far less than
+:data:`~baselines.clearance.EDGE_MARGIN_M` (a distance that near its threshold is handed back to the
+plain computation, so every verdict stays that of measuring every sample); the mass matrix and the
+wheel's feed-forward to rounding.  A decision asks the clearance tests of up to 100 chord points:
+compiled, each is one call, not tens of numpy ones (README, "The full scripted benchmark").
 
 ``error_model="numpy"``: a division by zero gives inf or NaN as in numpy, not an exception.
 ``cache=True`` keeps the machine code beside this file (``__pycache__``), so a new process loads it
@@ -112,6 +105,18 @@ NO_POINT = -2  # best_unchecked: no chord point is feasible
 
 
 @njit(cache=True, error_model="numpy")
+def first_reached(s: np.ndarray, reach_s: float) -> int:
+    """The first point with s ≥ ``reach_s`` (as bisect_left; len(s): none); UNSURE: not ascending at its ends."""
+    n = s.shape[0]
+    if n >= 2 and not (s[1] >= s[0] and s[n - 1] >= s[n - 2]):
+        return UNSURE
+    for i in range(n):
+        if s[i] >= reach_s:
+            return i
+    return n
+
+
+@njit(cache=True, error_model="numpy")
 def best_unchecked(
     s: np.ndarray,
     ok: np.ndarray,
@@ -132,14 +137,9 @@ def best_unchecked(
     ``UNSURE``: two gaps within ``unsure_gap`` (relative), or a grid not ascending (the caller's search
     decides: its ``math.hypot`` is not libm's); ``NO_POINT``: nothing feasible.
     """
-    n = s.shape[0]
-    if n >= 2 and not (s[1] >= s[0] and s[n - 1] >= s[n - 2]):
+    n, first = s.shape[0], first_reached(s, reach_s)
+    if first == UNSURE:
         return UNSURE, 0
-    first = n
-    for i in range(n):
-        if s[i] >= reach_s:
-            first = i
-            break
     feasible, top, best = 0, 0.0, -1
     for i in range(first, n):
         if ok[i]:

@@ -17,7 +17,7 @@ from spacecapture_env.kinematics import line_chord as line_chord
 
 from . import decision_kernels
 from .chord import ADMISSIBLE_BLOCK as ADMISSIBLE_BLOCK
-from .chord import CHORD_POINTS, chord_candidates
+from .chord import CHORD_POINTS, best_unchecked_capture, chord_candidates
 from .chord import TIE_BAND as TIE_BAND
 from .chord import AdmissibleMemo as AdmissibleMemo
 from .chord import ChordCandidates as ChordCandidates
@@ -97,14 +97,18 @@ def best_capture_configuration(
     the target's way).  Returns (Θ_bst, p_bst, D, time to p_bst (s),
     N') or None when no chord point is feasible.
 
-    One call is :func:`chord_candidates` then :meth:`ChordCandidates.best`; a caller that asks
+    With no ``admissible`` it is one compiled call (:func:`~baselines.chord.best_unchecked_capture`);
+    else :func:`chord_candidates` then :meth:`ChordCandidates.best`; a caller that asks
     several questions of the same chord (the expert: with and without ``earliest_s``) builds the
     candidates once.
     """
+    if admissible is None:  # one question, no check: in one compiled call
+        args = (vm, base_attitude, point, velocity, elbow_sign, joint_min, joint_max, n_points, earliest_s, prefer)
+        return best_unchecked_capture(*args)
     candidates = chord_candidates(vm, base_attitude, point, velocity, elbow_sign, joint_min, joint_max, n_points)
     if candidates is None:
         return None
-    return candidates.best(earliest_s, prefer, None if admissible is None else candidates.memo(admissible))
+    return candidates.best(earliest_s, prefer, candidates.memo(admissible))
 
 
 def end_effector_velocity(

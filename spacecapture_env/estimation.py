@@ -81,14 +81,18 @@ def _kalman_step(
 
 
 @njit(cache=True, error_model="numpy")
+def _reading_variance(z: np.ndarray, camera_var: float, angle_var: float) -> float:
+    """The variance (m²) of a position reading z: the camera's plus three angle errors, each times a lever arm
+    ≲ |z| from the CoM."""
+    return camera_var + 3.0 * angle_var * (z[0] * z[0] + z[1] * z[1])
+
+
+@njit(cache=True, error_model="numpy")
 def _kalman_update(
     f: np.ndarray, q: np.ndarray, x: np.ndarray, p: np.ndarray, z: np.ndarray, camera_var: float, angle_var: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_kalman_step` with the reading's variance: the camera's plus three angle errors, each times a
-    lever arm ≲ |z| from the CoM."""
-    z0, z1 = z[0], z[1]
-    r_var = camera_var + 3.0 * angle_var * (z0 * z0 + z1 * z1)
-    return _kalman_step(f, q, x, p, z0, z1, r_var)
+    """:func:`_kalman_step` with the reading's variance (:func:`_reading_variance`)."""
+    return _kalman_step(f, q, x, p, z[0], z[1], _reading_variance(z, camera_var, angle_var))
 
 
 class TargetKalmanFilter:
@@ -119,8 +123,7 @@ class TargetKalmanFilter:
         """Predict one period ahead and fuse a new position measurement (m)."""
         z = np.asarray(measured_position, dtype=np.float64)
         if self.x is None:
-            # Three angle errors, each times a lever arm ≲ |z| from the CoM.
-            r_var = self.camera_var + 3.0 * self.angle_var * float(z @ z)
+            r_var = _reading_variance(z, self.camera_var, self.angle_var)
             self.x = np.array([z[0], z[1], 0.0, 0.0])
             self.P = np.diag([r_var, r_var, 0.1**2, 0.1**2])  # speeds up to ~0.1 m/s a priori
             self.updates = 1

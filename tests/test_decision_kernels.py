@@ -16,7 +16,14 @@ import pytest
 
 import spacecapture_env  # noqa: F401  (registers the ids)
 from baselines import chord, clearance, decision_kernels, kernels, make_policy, planning
-from baselines.capture import CLASSIFY_STEP_S, HORIZON_S
+from baselines.capture import (
+    BASE_KP,
+    BASE_TIME_CONSTANT_S,
+    CLASSIFY_STEP_S,
+    HORIZON_S,
+    JOINT_KP,
+    JOINT_TIME_CONSTANT_S,
+)
 from spacecapture_env.dynamics import FreeFloatingModel
 from spacecapture_env.estimation import Reading, decode
 from spacecapture_env.kinematics import VirtualManipulator, wrap_angle
@@ -131,7 +138,7 @@ def reference_plan(vm, r, p, v, mass, goal, config, t_left, gain, memory, on, c)
 
 def reference_torques(model, relative, state, planned, omega0_d, dt, limits, uses_wheel, cut):
     """CapturePolicy.control's eq 53 after §3.6's yield, as it was in Python."""
-    joint_kp, joint_time, base_kp, base_time = 5.0, 0.5, 2.0, 2.0
+    joint_kp, joint_time, base_kp, base_time = JOINT_KP, JOINT_TIME_CONSTANT_S, BASE_KP, BASE_TIME_CONSTANT_S
     attitude, rate, a1, a2, w1, w2 = state.tolist()
     torque_limits = (limits.joint_torque_max[0], limits.joint_torque_max[1])
     angles, measured = [a1, a2], [w1, w2]
@@ -185,7 +192,8 @@ def plan_constants(policy):
 def test_torque_action_is_the_python_control_law(robot):
     _, model, limits = robot
     rng = np.random.default_rng(5)
-    gains = np.array([5.0, 0.5, 2.0, 2.0, 0.05])
+    dt = 0.05  # s, the benchmark ids' decision period
+    gains = np.array([JOINT_KP, JOINT_TIME_CONSTANT_S, BASE_KP, BASE_TIME_CONSTANT_S, dt])
     torque_limits = np.array([*limits.joint_torque_max, limits.wheel_torque_max])
     actions = {}
     cut_samples = 0
@@ -201,7 +209,7 @@ def test_torque_action_is_the_python_control_law(robot):
                 relative, mm, diff, model.coupling, state, planned, omega0_d, gains, torque_limits, uses_wheel, cut
             )
             expected, expected_attitude = reference_torques(
-                model, relative, state, planned, omega0_d, 0.05, limits, uses_wheel, cut
+                model, relative, state, planned, omega0_d, dt, limits, uses_wheel, cut
             )
             assert action.tolist() == expected.tolist()
             if uses_wheel:
@@ -282,7 +290,9 @@ def test_python_entry_points_call_the_same_kernels(robot):
         )  # fmt: skip
         assert cpc.limit_base_rate(omega0_d, h_base, h_theta) == expected
         cpc._rates_prev = rng.normal(0, 0.05, 2)
-        expected = reference_slew(rates, cpc._rates_prev, h_theta, limits.wheel_torque_max / 1.5 * cpc.dt)
+        expected = reference_slew(
+            rates, cpc._rates_prev, h_theta, limits.wheel_torque_max / planning.WHEEL_SAFETY_FACTOR * cpc.dt
+        )
         assert cpc.limit_arm_momentum_change(rates, h_theta).tolist() == expected.tolist()
 
 
