@@ -81,7 +81,8 @@ def _subset(values: np.ndarray, keep: np.ndarray) -> np.ndarray:
 
 
 class CheckArguments(NamedTuple):
-    """What :func:`combined_verdicts` asks of a question set, beside the points (numba takes it whole)."""
+    """What :func:`combined_verdicts` asks of a question set, beside the points (it takes them as one tuple,
+    in this order)."""
 
     use: np.ndarray  # bool [tip first, arm path, contact]: the checks switched on
     tip: np.ndarray  # the parameters of TIP
@@ -95,8 +96,10 @@ class CheckArguments(NamedTuple):
 
 
 @njit(cache=True, error_model="numpy")
-def combined_verdicts(t1: np.ndarray, t2: np.ndarray, s: np.ndarray, checks: CheckArguments) -> tuple[np.ndarray, bool]:
-    """(mask of the points every check in ``checks.use`` = [tip first, arm path, contact] keeps; decided).
+def combined_verdicts(t1: np.ndarray, t2: np.ndarray, s: np.ndarray, checks: tuple) -> tuple[np.ndarray, bool]:
+    """(mask of the points every check in ``use`` = [tip first, arm path, contact] keeps; decided).
+
+    ``checks``: the fields of :class:`CheckArguments`, in order.
 
     The checks in that order, each on the points the earlier ones kept (as ``cpc._all_of``).  The contact
     test's arm travel to (θ1, θ2) is the margin times the larger joint gap over the rate.  Not decided: a
@@ -157,7 +160,7 @@ class CombinedCheck:
     """
 
     def __init__(self, checks: CheckArguments, plain: Callable[[], Check]) -> None:
-        self.checks = checks
+        self.checks = tuple(checks)  # as a plain tuple: numba's dispatch types it faster than the NamedTuple
         self._plain_factory = plain
         self._plain: Check | None = None
 

@@ -17,16 +17,14 @@ import math
 import numpy as np
 from numba import njit
 
-from .admissibility import CheckArguments, combined_verdicts
+from .admissibility import combined_verdicts
 from .kernels import NO_POINT, UNSURE, first_reached
 
 UNKNOWN = -1  # a point's verdict not yet asked
 
 
 @njit(cache=True, error_model="numpy")
-def _ask(
-    index: np.ndarray, codes: np.ndarray, t1: np.ndarray, t2: np.ndarray, s: np.ndarray, checks: CheckArguments
-) -> bool:
+def _ask(index: np.ndarray, codes: np.ndarray, t1: np.ndarray, t2: np.ndarray, s: np.ndarray, checks: tuple) -> bool:
     """Fill in ``codes`` (1 kept, 0 dropped) of the points of ``index`` not yet asked; False: not decided."""
     todo = np.array([i for i in index if codes[i] == UNKNOWN], dtype=np.int64)
     if len(todo) == 0:
@@ -89,7 +87,7 @@ def best_checked(
     unsure_gap: float,
     block: int,
     codes: np.ndarray,
-    checks: CheckArguments,
+    checks: tuple,
 ) -> tuple[int, int]:
     """(the index ``ChordCandidates.best`` chooses, or ``kernels.NO_POINT`` (none admissible) or
     ``kernels.UNSURE``; the feasible points) among the grid's points the target reaches from ``reach_s``
@@ -97,7 +95,7 @@ def best_checked(
 
     ``ranked``: the grid's feasible points by D (``values``) descending, equal D by index; ``ok``: its
     reachable points; ``codes``: each point's verdict (``UNKNOWN``, 1, 0), filled in as asked and kept by
-    the caller for its next question; ``checks``: what :func:`baselines.admissibility.combined_verdicts` asks.
+    the caller for its next question; ``checks``: :func:`baselines.admissibility.combined_verdicts`' tuple.
     A grid not ascending in s is UNSURE (the ranked search decides).
     """
     n, first = len(s), first_reached(s, reach_s)
