@@ -348,6 +348,28 @@ class AdmissibleMemo:
         return [verdicts[i] for i in index]
 
 
+def line_parts(
+    vm: VirtualManipulator,
+    elbow_sign: float,
+    joint_min: tuple[float, float],
+    joint_max: tuple[float, float],
+    n_points: int = CHORD_POINTS,
+) -> tuple[tuple, tuple]:
+    """:func:`line_arguments` less the attitude and the line: (the arguments before them, those after).
+
+    They depend only on the arm and the elbow branch, so a policy may build them once per branch.
+    """
+    # θ2 = ±arccos(·) lies in [0, π] (elbow up) or [−π, 0]: a limit beyond that side cannot drop a point.
+    test_t2_min = elbow_sign < 0 or joint_min[1] > 0.0
+    test_t2_max = elbow_sign >= 0 or joint_max[1] < 0.0
+    head = (float(vm.b0_hat), float(vm.L1_hat), float(vm.L2_hat))
+    tail = (
+        bool(elbow_sign < 0), float(joint_min[0]), float(joint_max[0]), float(joint_min[1]), float(joint_max[1]),
+        bool(test_t2_min), bool(test_t2_max), int(n_points), CHORD_SHRINK,
+    )  # fmt: skip
+    return head, tail
+
+
 def line_arguments(
     vm: VirtualManipulator,
     base_attitude: float,
@@ -359,15 +381,14 @@ def line_arguments(
     n_points: int = CHORD_POINTS,
 ) -> tuple:
     """:func:`baselines.decision_kernels.chord_on_line`'s arguments for this line, attitude and elbow branch."""
+    return on_line(line_parts(vm, elbow_sign, joint_min, joint_max, n_points), base_attitude, point, velocity)
+
+
+def on_line(parts: tuple[tuple, tuple], base_attitude: float, point: np.ndarray, velocity: np.ndarray) -> tuple:
+    """:func:`line_arguments` from its :func:`line_parts`, the attitude (rad) and the line (m, m/s)."""
     (p_x, p_y), (v_x, v_y) = np.asarray(point, dtype=float).tolist(), np.asarray(velocity, dtype=float).tolist()
-    # θ2 = ±arccos(·) lies in [0, π] (elbow up) or [−π, 0]: a limit beyond that side cannot drop a point.
-    test_t2_min = elbow_sign < 0 or joint_min[1] > 0.0
-    test_t2_max = elbow_sign >= 0 or joint_max[1] < 0.0
-    return (
-        float(vm.b0_hat), float(vm.L1_hat), float(vm.L2_hat), float(base_attitude), p_x, p_y, v_x, v_y,
-        bool(elbow_sign < 0), float(joint_min[0]), float(joint_max[0]), float(joint_min[1]), float(joint_max[1]),
-        bool(test_t2_min), bool(test_t2_max), int(n_points), CHORD_SHRINK,
-    )  # fmt: skip
+    head, tail = parts
+    return (*head, float(base_attitude), p_x, p_y, v_x, v_y, *tail)
 
 
 def chord_candidates(

@@ -28,7 +28,7 @@ import numpy as np
 
 from spacecapture_env.kinematics import wrap_angle
 
-from . import admissibility, chord, compiled_decision, contact, planning
+from . import admissibility, chord, compiled_choice, compiled_decision, contact, planning
 from . import clearance as clearance_module
 from .capture import MOTION_TIME_MARGIN, NO_POINT_T_LEFT_S, WARMUP_STEPS, CaptureChoice, CapturePolicy, joint_gap
 from .robot_model import Reading, RobotKnowledge
@@ -101,6 +101,10 @@ class CPCPolicy(CapturePolicy):
         # W of joint 1, joint 2 and the wrist (Σ_k W[j, k]·u(φ_k)), as the path and tip checks build them
         self._arm_weights = np.array(clearance_module._arm_point_weights(self.model, knowledge.params.gripper_length))
         self._check_templates = self._admissibility_templates()
+        # combined_verdicts' ``use``: [tip first, arm path, contact] (a fixed array: the kernels read it)
+        self._checks_on = np.array([self.tip_first, self.avoid_arm_in_path, self.collision_aware])
+        self._any_check = bool(self._checks_on.any())
+        self._line_parts = {sign: chord.line_parts(self.vm, sign, *self._joint_limits) for sign in (1.0, -1.0)}
 
     def reset(self) -> None:
         super().reset()
@@ -152,13 +156,42 @@ class CPCPolicy(CapturePolicy):
     ) -> tuple[CaptureChoice | None, bool, bool]:
         """(choice, evading, ready) on the elbow branch ``elbow``: ready when the choice is clear and in time.
 
-        ``in_limit``: the arm's travel is timed along the in-limit joint path (:func:`joint_gap`).
+        ``in_limit``: the arm's travel is timed along the in-limit joint path (:func:`joint_gap`).  One
+        compiled call (:func:`baselines.compiled_choice.branch_choice`); where it hands the branch back,
+        :meth:`ranked_branch_choice` answers.
         """
         args = (self.vm, attitude, p, v, elbow, *self._joint_limits)
-        admissible = self.admissibility(r, p, v, attitude, in_limit)
-        if admissible is None and not self.reach_in_time:  # one question of the chord: compiled whole
+        if not self._any_check and not self.reach_in_time:  # one question of the chord: compiled whole
             answer = planning.best_capture_configuration(*args, prefer=prefer)
             return answer, False, answer is not None
+        has_prefer = prefer is not None
+        p1, p2 = (float(prefer[0]), float(prefer[1])) if has_prefer else (0.0, 0.0)
+        j0, j1 = r.joint_angles.tolist()
+        line = chord.on_line(self._line_parts[elbow], attitude, p, v)
+        checks = tuple(self.check_arguments(r, p, v, attitude, in_limit))  # a tuple: numba types it faster
+        status, ready, t1, t2, x, y, dexterity, time_to_point, feasible = compiled_choice.branch_choice(
+            line, checks, self.reach_in_time, self.collision_aware, has_prefer, p1, p2, j0, j1, MOTION_TIME_MARGIN,
+            self.rate_max, chord.TIE_BAND, chord.UNSURE_GAP_REL, chord.ADMISSIBLE_BLOCK,
+        )  # fmt: skip
+        if status == compiled_choice.CHOSEN:
+            return (np.array([t1, t2]), np.array([x, y]), dexterity, time_to_point, feasible), False, ready
+        if status == compiled_choice.HANDED_BACK:
+            return self.ranked_branch_choice(r, p, v, attitude, elbow, prefer, in_limit)
+        return None, status == compiled_choice.EVADE, False
+
+    def ranked_branch_choice(
+        self,
+        r: Reading,
+        p: np.ndarray,
+        v: np.ndarray,
+        attitude: float,
+        elbow: float,
+        prefer: np.ndarray | None,
+        in_limit: bool = False,
+    ) -> tuple[CaptureChoice | None, bool, bool]:
+        """:meth:`_branch_choice` by the chord grid's ranked search and the admissibility memo (its reference)."""
+        args = (self.vm, attitude, p, v, elbow, *self._joint_limits)
+        admissible = self.admissibility(r, p, v, attitude, in_limit)
         # One chord grid (inverse kinematics, D) per decision; every question below is asked of it, and
         # each point's admissibility is computed at most once.
         candidates = chord.chord_candidates(*args)
@@ -188,19 +221,25 @@ class CPCPolicy(CapturePolicy):
         Its verdicts are those of :meth:`plain_admissibility`'s closures, which it asks where a kernel
         hands a batch back.
         """
-        use = (self.tip_first, self.avoid_arm_in_path, self.collision_aware)
-        if not any(use):
+        if not self._any_check:
             return None
+        checks = self.check_arguments(r, p, v, attitude, in_limit)
+        return admissibility.CombinedCheck(checks, lambda: self.plain_admissibility(r, p, v, attitude, in_limit))
+
+    def check_arguments(
+        self, r: Reading, p: np.ndarray, v: np.ndarray, attitude: float, in_limit: bool = False
+    ) -> admissibility.CheckArguments:
+        """What :func:`baselines.admissibility.combined_verdicts` asks of this question set (its ``use``: the
+        switched-on checks, maybe none)."""
         (p_x, p_y), (v_x, v_y), (j0, j1) = p.tolist(), v.tolist(), r.joint_angles.tolist()
         tip, path, contact_values = admissibility.question_parameters(
             *self._check_templates, p_x, p_y, v_x, v_y, float(attitude), float(r.base_attitude), j0, j1
         )
         _, outline_weights, lengths = contact._outline_weights(self.model, self.knowledge.params)
-        checks = admissibility.CheckArguments(
-            np.array(use), tip, path, self._arm_weights, contact_values, outline_weights, lengths, bool(in_limit),
+        return admissibility.CheckArguments(
+            self._checks_on, tip, path, self._arm_weights, contact_values, outline_weights, lengths, bool(in_limit),
             clearance_module.EDGE_MARGIN_M,
         )  # fmt: skip
-        return admissibility.CombinedCheck(checks, lambda: self.plain_admissibility(r, p, v, attitude, in_limit))
 
     def _admissibility_templates(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The checks' parameters that do not change between decisions; :meth:`admissibility` fills in the rest."""
