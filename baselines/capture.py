@@ -20,7 +20,7 @@ from spacecapture_env.estimation import TargetKalmanFilter
 from spacecapture_env.kinematics import wrap_angle
 from spacecapture_env.robot import BASE_RATE_TIME_CONSTANT_S
 
-from . import chord, clearance, compiled_decision, decision_kernels, kernels, planning
+from . import chord, clearance, compiled_choice, compiled_decision, decision_kernels, kernels, planning
 from .planning import Plan
 from .policy_base import Policy
 from .robot_model import Reading, RobotKnowledge, decode
@@ -167,6 +167,8 @@ class CapturePolicy(Policy):
                 "unsure_gap": chord.UNSURE_GAP_REL,
             },
         )
+        self._search = compiled_choice.no_search()  # decide's cpc search (CPCPolicy sets its own)
+        self._adopted = np.zeros(1)  # where decide's search writes the elbow branch it adopts
         # The compiled decision serves torque mode only (rate mode's action is rate_action's, in Python).
         self.compiled_kind = self.compiled_decision_kind() if k.control_mode == "torque" else None
         self.reset()

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from . import clearance, kernels
+from .compiled_choice import CHOSEN, HANDED_BACK, capture_search
 from .decision_kernels import (
     _py_max,
     best_on_chord,
@@ -114,6 +115,9 @@ def decide(
     gains: np.ndarray,
     torque_limits: np.ndarray,
     choice: np.ndarray,
+    search: tuple,
+    elbow_state: float,
+    adopted: np.ndarray,
 ) -> tuple[int, int, float, float, float, float, float, float, float, float, float, float, int, bool, bool, float,
            float, float]:  # fmt: skip
     """(outcome, case index, action ×3, goal (NaN: none), Θ_bst ×2, p_bst ×2, D, t_left (s), N', terminal,
@@ -128,6 +132,9 @@ def decide(
     ``choice``: for GIVEN_CHOICE, [given (0: not yet, NEEDS_CHOICE is answered with the case and goal),
     Θ_bst ×2, p_bst ×2, D, time to p_bst (s), N'] (a search that found none leaves the decision to the
     caller).  Outcomes other than CAPTURE carry no capture point (zeros) and, for HOLD and CASE_D, no goal.
+    ``search``: ``compiled_choice.search_arguments`` (GIVEN_CHOICE: the search runs here, NEEDS_CHOICE only
+    where it hands back; its first entry False: always NEEDS_CHOICE); ``elbow_state``: the elbow branch cpc's
+    both_elbows adopted (NaN: none); ``adopted[0]``: set to the branch this search adopts (0.0: none).
     """
     wait, tie, tracking, uses_wheel, cut = flags[0], flags[1], flags[2], flags[3], flags[4]
     dt, b0 = constants[0], constants[9]
@@ -154,10 +161,25 @@ def decide(
                 goal = rendezvous(p_x, p_y, v_x, v_y)[0]
             found = False
             time_to_point = 0.0
-            if kind == GIVEN_CHOICE:
-                if choice[0] == 0.0:
+            adopted[0] = 0.0
+            if kind == GIVEN_CHOICE and choice[0] == 0.0:
+                status = HANDED_BACK
+                if search[0]:  # cpc's capture_target, compiled
+                    prefer_1, prefer_2 = plan_config[0], plan_config[1]
+                    if tie and prefer_1 != prefer_1:  # no previous Θ_bst: ties go toward the current Θ
+                        prefer_1, prefer_2 = values[2], values[3]
+                    line_numbers = (b0, constants[10], constants[11], numbers[12], numbers[13], numbers[14],
+                                    numbers[15], int(numbers[16]), numbers[17], numbers[18], numbers[19])  # fmt: skip
+                    status, elbow, c1, c2, point_x, point_y, dexterity, time_to_point, feasible = capture_search(
+                        search, elbow_state, terminal, values, p_x, p_y, v_x, v_y, goal, line_numbers, tie, prefer_1,
+                        prefer_2,
+                    )  # fmt: skip
+                    adopted[0] = elbow
+                if status == HANDED_BACK:
                     return NEEDS_CHOICE, case, 0.0, 0.0, 0.0, goal, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, terminal, False, \
                         nan, 0.0, nan  # fmt: skip
+                found = status == CHOSEN
+            elif kind == GIVEN_CHOICE:
                 found = True
                 c1, c2, point_x, point_y, dexterity, time_to_point = choice[1], choice[2], choice[3], choice[4], \
                     choice[5], choice[6]  # fmt: skip
@@ -257,10 +279,16 @@ def fast_act(policy: Any, r: Reading, mass: np.ndarray) -> np.ndarray | None:
         policy._plan_constants, policy._decision_flags, policy._decision_numbers, policy._control_gains,
         policy._torque_limits,
     )  # fmt: skip
+    elbow = getattr(policy, "_elbow", None)  # cpc's both_elbows: the branch adopted
+    search = (policy._search, math.nan if elbow is None else elbow, policy._adopted)
     (outcome, case, a0, a1, a2, goal, c1, c2, x, y, dexterity, t_left, feasible, terminal, yielded, error, omega0_d,
-     attitude_d) = decide(*args, _NO_CHOICE)  # fmt: skip
+     attitude_d) = decide(*args, _NO_CHOICE, *search)  # fmt: skip
     if outcome == FALLBACK:
         return None
+    # cpc's capture_target ran in decide: its record of the path it planned on (RENDEZVOUS: no search, the same)
+    searched = policy.compiled_kind == RENDEZVOUS or (
+        policy.compiled_kind == GIVEN_CHOICE and (outcome == CAPTURE or outcome == NO_POINT)
+    )
     if outcome == NEEDS_CHOICE:  # cpc: its own search, then the rest of the decision compiled
         plan.case = clearance.CASES[case]
         best = policy.capture_target(r, flt.position, flt.velocity, goal)
@@ -270,7 +298,7 @@ def fast_act(policy: Any, r: Reading, mass: np.ndarray) -> np.ndarray | None:
         (p0, p1), (q0, q1) = config.tolist(), np.asarray(point).tolist()
         choice = np.array([1.0, p0, p1, q0, q1, dexterity, time_to_point, feasible])
         (outcome, case, a0, a1, a2, goal, c1, c2, x, y, dexterity, t_left, feasible, terminal, yielded, error,
-         omega0_d, attitude_d) = decide(*args, choice)  # fmt: skip
+         omega0_d, attitude_d) = decide(*args, choice, *search)  # fmt: skip
         if outcome == FALLBACK:  # (the same reading gives the same case: not seen, but the Python rest is exact)
             return policy.plan_to_capture(r, mass, goal, best)
     goal_or_none = None if goal != goal else goal
@@ -278,9 +306,11 @@ def fast_act(policy: Any, r: Reading, mass: np.ndarray) -> np.ndarray | None:
         policy.plan = Plan(case="D", replans=policy.replans)
     elif outcome != HOLD:
         plan.case = clearance.CASES[case]
-        if policy.compiled_kind == RENDEZVOUS:  # cpc's capture_target's record of the path it planned on
+        if searched:
             policy._path = (flt.position, flt.velocity)
             policy.evading = False
+            if policy._adopted[0] != 0.0:  # both_elbows took the other branch
+                policy._elbow = float(policy._adopted[0])
         policy._attitude_error = None if error != error else error
         if outcome == NO_POINT:
             policy._set_plan(goal_or_none, None, None, None, None, 0)
