@@ -119,6 +119,9 @@ class SpaceCaptureVectorEnv(VectorEnv):
         self._parked = np.zeros(n, dtype=bool)  # out of the physics until a reset names them (park)
         self._every_env = np.arange(n)
         self._rngs = [env.np_random for env in self.envs]
+        self._draws = [rng.standard_normal for rng in self._rngs]  # bound once: called every step
+        self._noise = np.empty((n, NOISE_DRAWS))  # every env's noise of a step (observe reads it, keeps none)
+        self._noise_rows = list(self._noise)  # its rows as views, made once
         self._tasks = [env.task for env in self.envs]  # CaptureTask objects live as long as their env
         self._obs = create_empty_array(self.single_observation_space, n)
         self._ready = False
@@ -181,15 +184,17 @@ class SpaceCaptureVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         resetting = self._autoreset.copy()
         idle = resetting | self._parked
-        live = np.flatnonzero(~idle) if idle.any() else self._every_env
+        some_idle = idle.any()
+        live = np.flatnonzero(~idle) if some_idle else self._every_env
         a = self._check_actions(actions, live)
-        self._space.detach(*np.flatnonzero(resetting).tolist())  # finished episodes leave before the others move
+        ending = np.flatnonzero(resetting).tolist() if some_idle else []
+        self._space.detach(*ending)  # finished episodes leave before the others move
         events: dict[int, tuple] = {}
         chord = None
         if live.size:
             chord = self._advance(live, a if live.size == self.num_envs else a[live], events)
         reset_results = {}
-        for i in np.flatnonzero(resetting).tolist():
+        for i in ending:
             reset_results[i] = self.envs[i].reset()
             self._load(i)
         self._refresh()
@@ -276,8 +281,10 @@ class SpaceCaptureVectorEnv(VectorEnv):
             if not finite.all():
                 rows = live[~finite].tolist()
                 raise ValueError(f"actions must be finite, got NaN or inf for env(s) {rows}: {a[rows].tolist()}")
-        # np.clip is Python's min(max(x, −1), 1) bit for bit: its bounds are not zeros, ties are equal values.
-        return np.clip(a, -1.0, 1.0)
+        # min(max(x, −1), 1) as Python's, bit for bit (the bounds are not zeros, ties are equal values), in place:
+        # astype made ``a`` this step's own copy.  (np.clip does the same through a costlier wrapper.)
+        np.maximum(a, -1.0, out=a)
+        return np.minimum(a, 1.0, out=a)
 
     def _commands(self, live: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(tracking, command) of each live robot's wheel and joint motors, as ``SpaceRobot.set_action`` sets them."""
@@ -285,7 +292,8 @@ class SpaceCaptureVectorEnv(VectorEnv):
         if self.envs[0].control_mode == "torque":
             # −(a0·s0) is a0·(−s0) bit for bit: the rotor receives −τ_base; GovernedMotor.hold_torque clips.
             held = a * self._held_torque_scale
-            return self._no_tracking[: len(a)], np.clip(held, -self._torque_limits, self._torque_limits)
+            np.maximum(held, -self._torque_limits, out=held)  # np.clip's min(max(·)), as above
+            return self._no_tracking[: len(a)], np.minimum(held, self._torque_limits, out=held)
         commands = np.zeros(a.shape)
         r0, r1, r2 = self._rate_scale
         for j, (i, (a0, a1, a2)) in enumerate(zip(live.tolist(), a.tolist(), strict=True)):
@@ -405,10 +413,14 @@ class SpaceCaptureVectorEnv(VectorEnv):
         if self.render_mode is not None:  # the status line the renderer draws (SpaceCaptureEnv._status)
             for i, why, cut in zip(live.tolist(), reason.tolist(), truncated.tolist(), strict=True):
                 self.envs[i]._status = why or ("time limit" if cut else "running")
-        noise = np.empty((live.size, NOISE_DRAWS))
-        rngs = self._rngs
-        for j, i in enumerate(live.tolist()):
-            rngs[i].standard_normal(out=noise[j])  # Sensors.observe's draw from env i's own generator
+        if live.size == self.num_envs:  # Sensors.observe's draw from each env's own generator, into kept rows
+            noise = self._noise
+            for draw, row in zip(self._draws, self._noise_rows, strict=True):
+                draw(out=row)
+        else:
+            noise = np.empty((live.size, NOISE_DRAWS))
+            for j, i in enumerate(live.tolist()):
+                self._rngs[i].standard_normal(out=noise[j])
         raw = observe(sensed, tp, noise, self._noise_scale, self._wheel_momentum_max)
         target_velocity = self._target_vel[sel]  # the path's, at the decision's end (copied into the info)
         infos = step_infos(sensed, reason, terms, t, distance, rel_speed, tp, target_velocity, self._case[sel])
@@ -431,6 +443,7 @@ class SpaceCaptureVectorEnv(VectorEnv):
         env = self.envs[i]
         self._space.attach(i, env.world)
         self._rngs[i] = env.np_random  # a seeded reset makes a new generator: take the episode's
+        self._draws[i] = self._rngs[i].standard_normal
         self._gate.hold[i] = 0  # a new episode: look at its gap before its first decision
         target = env.target
         self._target_pos[i], self._target_vel[i] = target.position, target.velocity
