@@ -1,4 +1,4 @@
-"""One whole decision of attitude-hold, gjm and cpc-paper (torque mode), compiled (numba).
+"""One whole decision of attitude-hold, gjm, cpc-paper and cpc (torque mode), compiled (numba).
 
 After :class:`~baselines.capture.CapturePolicy` has decoded the observation, updated its filter and
 computed the decision's mass matrices, :func:`decide` runs the rest of ``act`` in one call: the hold
@@ -11,8 +11,11 @@ the kernel answers ``FALLBACK`` before changing anything, and the Python decisio
 :func:`fast_act` applies the answer to the policy's state as the Python decision would have.
 
 Every operation is the Python decision's, in its order, so the actions are the same bit for bit
-(``tests/test_decision_kernels.py`` runs whole episodes both ways).  cpc, whose capture point is
-asked of admissibility checks, and the rate mode of the ``-Learn`` ids keep the Python decision.
+(``tests/test_decision_kernels.py`` runs whole episodes both ways).  cpc's capture point, asked of
+its admissibility checks, is found inside the call too (:func:`baselines.compiled_choice.capture_search`);
+where that search hands a branch back, or the arm must evade, decide answers ``NEEDS_CHOICE`` and
+cpc's Python search finds the point (``tests/test_compiled_choice.py``).  The rate mode of the
+``-Learn`` ids keeps the Python decision.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from .robot_model import Reading
 HOLD_ATTITUDE = 0  # attitude-hold: the initial attitude; the chord's best point
 RENDEZVOUS = 1  # cpc-paper: θ0_bst (eq 28); the chord's best point
 GWS_AIM = 2  # gjm: no attitude goal; the middle of the path's chord with the GWS
-GIVEN_CHOICE = 3  # cpc: θ0_bst (eq 28); the capture point its Python search finds (decide's ``choice``)
+GIVEN_CHOICE = 3  # cpc: θ0_bst (eq 28); its own capture-point search (``search``), or the Python one's ``choice``
 
 # decide's outcomes
 FALLBACK = -1  # a question the kernel cannot call: the Python decision decides (nothing was changed)
@@ -51,7 +54,7 @@ HOLD = 0  # the estimate is not yet good enough to plan on: hold still
 CASE_D = 1  # the path never enters the RWS: hold still, nothing planned
 NO_POINT = 2  # no feasible capture point: turn the base, keep the arm still
 CAPTURE = 3  # a capture point: the plan of eqs 35–52
-NEEDS_CHOICE = 4  # GIVEN_CHOICE without a choice: the caller's search must find the capture point (nothing changed)
+NEEDS_CHOICE = 4  # GIVEN_CHOICE, its search handed back: the caller must find the capture point (nothing changed)
 
 # decide's switches (beside plan_rates'), in the order of its ``flags`` array
 FLAGS = ("wait_for_estimate", "tie_to_previous_plan", "terminal_tracking", "uses_wheel", "arm_torque_cut")

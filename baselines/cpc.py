@@ -123,8 +123,9 @@ class CPCPolicy(CapturePolicy):
 
     def compiled_decision_kind(self) -> int | None:
         """With one question of the chord and no admissibility check (as cpc-paper asks) the compiled decision
-        finds the capture point itself (``RENDEZVOUS``); else :meth:`capture_target` finds it and the rest is
-        compiled (``GIVEN_CHOICE``)."""
+        finds the capture point by the plain chord search (``RENDEZVOUS``); else by this policy's own search,
+        :meth:`capture_target` compiled (``GIVEN_CHOICE``: ``compiled_choice.capture_search``, the Python
+        :meth:`capture_target` where it hands back)."""
         checked = self.avoid_arm_in_path or self.tip_first or self.collision_aware
         simple = not (checked or self.reach_in_time or self.both_elbows)
         return compiled_decision.RENDEZVOUS if simple else compiled_decision.GIVEN_CHOICE

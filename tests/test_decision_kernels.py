@@ -477,18 +477,25 @@ def test_compiled_decision_is_the_python_decision(name, monkeypatch):
             mp.setattr(compiled_decision, "decide", handing_back)
             assert _episode_actions(env, make_policy(name, env), seed) == expected
         env.close()
-    # the outcomes these episodes reach (attitude-hold's Case C: no point, too; cpc's episodes end before Case D)
+    # the outcomes these episodes reach (attitude-hold's Case C: no point, too; cpc's episodes end before Case D;
+    # its NEEDS_CHOICE: its compiled search handing a branch back)
     wanted = {compiled_decision.HOLD, compiled_decision.CAPTURE}
     wanted.add(compiled_decision.NEEDS_CHOICE if name == "cpc" else compiled_decision.CASE_D)
     assert wanted <= outcomes
 
 
 def test_compiled_decision_serves_only_what_it_has():
-    """cpc with its admissibility checks finds its capture point in Python; rate mode keeps the Python decision."""
+    """cpc with its admissibility checks finds its capture point by its own search, compiled inside the decision
+    where a check or the reach-in-time question is on (else by its Python search); rate mode keeps the Python
+    decision."""
     from baselines import compiled_decision
 
     env = gym.make("SpaceCapture-CaseA-v1")
     assert make_policy("cpc", env).compiled_kind == compiled_decision.GIVEN_CHOICE
+    assert make_policy("cpc", env)._search[0] and not make_policy("cpc-paper", env)._search[0]
+    unchecked = {"tip_first": False, "avoid_arm_in_path": False, "collision_aware": False, "reach_in_time": False}
+    both_elbows_only = make_policy("cpc", env, **unchecked)
+    assert both_elbows_only.compiled_kind == compiled_decision.GIVEN_CHOICE and not both_elbows_only._search[0]
     assert make_policy("cpc-paper", env, avoid_arm_in_path=True).compiled_kind == compiled_decision.GIVEN_CHOICE
     assert make_policy("cpc-paper", env, terminal_tracking=True).compiled_kind == compiled_decision.RENDEZVOUS
     assert make_policy("cpc-paper", env).compiled_kind == compiled_decision.RENDEZVOUS
