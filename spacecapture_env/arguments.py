@@ -15,7 +15,8 @@ dynamics model, so the env tests it once its world is built
 (:func:`~spacecapture_env.scenario.check_sampling_feasible`).
 
 :func:`check_seed` and :func:`check_reset_options` check ``reset``'s inputs,
-:func:`check_capture_test` those of ``set_capture_test``.
+:func:`check_capture_test` those of ``set_capture_test``, :func:`check_vector_actions` the native
+vector env's ``step`` actions.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from .config import InputTypeError, check_choice, check_range, from_mapping, rej
 from .decision import CAPTURE_CHECKS
 from .observation import OBS_MODES
 from .params import ActuatorLimits, RobotParams, SensorNoise
-from .robot import CONTROL_MODES
+from .robot import CONTROL_MODES, DTYPE_KIND_NAMES, REAL_DTYPE_KINDS
 from .scenario import (
     CLOSEST_APPROACH_TIME_S,
     END_MARGIN_S,
@@ -216,3 +217,32 @@ def check_max_episode_steps(value: object) -> int | None:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < 1:
         raise ValueError(f"max_episode_steps must be None or an int in [1, inf), got {short_repr(value)}")
     return int(value)
+
+
+def check_vector_actions(actions: Any, num_envs: int, action_dim: int, live: np.ndarray) -> np.ndarray:
+    """``actions`` (num_envs, action_dim) as float64 clipped to [−1, 1], the single env's rules per row.
+
+    ``live``: the rows that step (only they must be finite; a resetting env's row is ignored).
+    """
+    expected = f"an array of shape (num_envs, {action_dim}) = ({num_envs}, {action_dim}) of real numbers"
+    try:
+        a = actions if type(actions) is np.ndarray else np.asarray(actions)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InputTypeError(f"actions must be {expected}, got something numpy cannot read ({exc})") from None
+    kind = a.dtype.kind
+    if kind not in REAL_DTYPE_KINDS:
+        raise InputTypeError(
+            f"actions must be {expected}, got dtype {a.dtype} ({DTYPE_KIND_NAMES.get(kind, 'not real')})"
+        )
+    if a.shape != (num_envs, action_dim):
+        raise ValueError(f"actions must be {expected}, got shape {a.shape}")
+    a = a.astype(np.float64)
+    if not np.isfinite(a).all():
+        finite = np.isfinite(a[live]).all(axis=1)
+        if not finite.all():
+            rows = live[~finite].tolist()
+            raise ValueError(f"actions must be finite, got NaN or inf for env(s) {rows}: {a[rows].tolist()}")
+    # min(max(x, −1), 1) as Python's, bit for bit (the bounds are not zeros, ties are equal values), in place:
+    # astype made ``a`` this step's own copy.  (np.clip does the same through a costlier wrapper.)
+    np.maximum(a, -1.0, out=a)
+    return np.minimum(a, 1.0, out=a)

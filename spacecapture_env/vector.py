@@ -44,12 +44,18 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space, create_empty_array
 
-from .arguments import check_max_episode_steps, check_num_envs, check_physics_threads, check_seed
+from .arguments import (
+    check_max_episode_steps,
+    check_num_envs,
+    check_physics_threads,
+    check_seed,
+    check_vector_actions,
+)
 from .config import InputTypeError, short_repr
 from .contact_gate import ContactGate
 from .decision import SUBSTEP_GATE_SPEED_M_S, substep_event
 from .env import SpaceCaptureEnv
-from .robot import BASE_RATE_TIME_CONSTANT_S, DTYPE_KIND_NAMES, REAL_DTYPE_KINDS
+from .robot import BASE_RATE_TIME_CONSTANT_S
 from .shared_space import BODIES_PER_SLOT, BODY_ROW, SharedSpace
 from .soundness import LINEAR_MOMENTUM_GUARD
 from .vector_math import (
@@ -186,7 +192,7 @@ class SpaceCaptureVectorEnv(VectorEnv):
         idle = resetting | self._parked
         some_idle = idle.any()
         live = np.flatnonzero(~idle) if some_idle else self._every_env
-        a = self._check_actions(actions, live)
+        a = check_vector_actions(actions, self.num_envs, ACTION_DIM, live)
         ending = np.flatnonzero(resetting).tolist() if some_idle else []
         self._space.detach(*ending)  # finished episodes leave before the others move
         events: dict[int, tuple] = {}
@@ -261,31 +267,6 @@ class SpaceCaptureVectorEnv(VectorEnv):
         return self.envs[i]
 
     # --- one step ---------------------------------------------------------------------
-    def _check_actions(self, actions: Any, live: np.ndarray) -> np.ndarray:
-        """Actions (num_envs, 3) as float64 clipped to [−1, 1], the single env's rules per row."""
-        expected = f"an array of shape (num_envs, 3) = ({self.num_envs}, {ACTION_DIM}) of real numbers"
-        try:
-            a = actions if type(actions) is np.ndarray else np.asarray(actions)
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise InputTypeError(f"actions must be {expected}, got something numpy cannot read ({exc})") from None
-        kind = a.dtype.kind
-        if kind not in REAL_DTYPE_KINDS:
-            raise InputTypeError(
-                f"actions must be {expected}, got dtype {a.dtype} ({DTYPE_KIND_NAMES.get(kind, 'not real')})"
-            )
-        if a.shape != (self.num_envs, ACTION_DIM):
-            raise ValueError(f"actions must be {expected}, got shape {a.shape}")
-        a = a.astype(np.float64)
-        if not np.isfinite(a).all():  # only rows that step must be finite (a resetting env's is ignored)
-            finite = np.isfinite(a[live]).all(axis=1)
-            if not finite.all():
-                rows = live[~finite].tolist()
-                raise ValueError(f"actions must be finite, got NaN or inf for env(s) {rows}: {a[rows].tolist()}")
-        # min(max(x, −1), 1) as Python's, bit for bit (the bounds are not zeros, ties are equal values), in place:
-        # astype made ``a`` this step's own copy.  (np.clip does the same through a costlier wrapper.)
-        np.maximum(a, -1.0, out=a)
-        return np.minimum(a, 1.0, out=a)
-
     def _commands(self, live: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(tracking, command) of each live robot's wheel and joint motors, as ``SpaceRobot.set_action`` sets them."""
         k = self._k
