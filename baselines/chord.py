@@ -102,10 +102,13 @@ class ChordCandidates:
     def _best_compiled(self, earliest_s: float, prefer: np.ndarray | None, admissible: AdmissibleMemo) -> Any:
         """:meth:`best` by :func:`baselines.checked_search.best_checked`, for cpc's combined check.
 
-        ``kernels.UNSURE`` for another check, a grid whose ranking the kernel did not give, or a question
-        the compiled search hands back: then the ranked search answers.
+        ``kernels.UNSURE`` for another check, a grid whose ranking the kernel did not give (None, or
+        empty beside feasible points), or a question the compiled search hands back: then the ranked
+        search answers.
         """
         if self.ranked is None or not isinstance(admissible.check, CombinedCheck):
+            return kernels.UNSURE
+        if len(self.ranked) != np.count_nonzero(self.ok):  # a NaN D: the grid's kernel gave no ranking
             return kernels.UNSURE
         reach_s = max(earliest_s, 0.0) * self.speed
         if reach_s != reach_s:

@@ -169,3 +169,23 @@ def test_compiled_capture_search_in_whole_episodes(monkeypatch):
     # the search answers inside the compiled decision; the Python one only where it hands a branch back
     assert outcomes[compiled_decision.CAPTURE] > 1000
     assert 0 < outcomes[compiled_decision.NEEDS_CHOICE] < outcomes[compiled_decision.CAPTURE] // 50
+
+
+def test_a_grid_without_its_ranking_goes_to_the_ranked_search(robot):  # noqa: F811
+    """chord_on_line gives no ranking where a feasible point's D is NaN: the compiled checked search must not
+    read the empty ranking, but hand the question to the ranked search."""
+    from baselines import chord, kernels
+
+    vm, _, limits = robot
+    env = gym.make("SpaceCapture-CaseA-v1")
+    policy = make_policy("cpc", env)
+    env.close()
+    state = np.array([0.3, 0.0, 0.5, 1.2, 0.0, 0.0])
+    r = reading_of(vm, state)
+    p, v = np.array([1.6, -1.2]), np.array([-0.01, 0.02])
+    lims = (limits.joint_angle_min, limits.joint_angle_max)
+    candidates = chord.chord_candidates(vm, 0.3, p, v, 1.0, *lims)
+    assert candidates is not None and candidates.ok.any()
+    candidates.ranked = np.empty(0, np.int64)
+    memo = candidates.memo(policy.admissibility(r, p, v, 0.3))
+    assert candidates._best_compiled(0.0, None, memo) is kernels.UNSURE
