@@ -132,6 +132,7 @@ def _answer(
 
 
 def search_arguments(
+    enabled: bool,
     reach_in_time: bool,
     collision_aware: bool,
     both_elbows: bool,
@@ -145,7 +146,7 @@ def search_arguments(
     rate_max: float,
     block: int,
 ) -> tuple:
-    """:func:`capture_search`'s ``search``: a cpc policy's switches and the checks' fixed parameters.
+    """:func:`capture_search`'s ``search``: whether it runs, a cpc policy's switches and the checks' fixed parameters.
 
     ``templates``: ``CPCPolicy._admissibility_templates``; ``use`` … ``edge_margin``: the fields of
     ``admissibility.CheckArguments`` that do not change between decisions; ``rate_max`` (rad/s) and
@@ -153,7 +154,7 @@ def search_arguments(
     """
     tip, path, contact = (np.ascontiguousarray(a, dtype=np.float64) for a in templates)
     return (
-        True, bool(reach_in_time), bool(collision_aware), bool(both_elbows), tip, path, contact,
+        bool(enabled), bool(reach_in_time), bool(collision_aware), bool(both_elbows), tip, path, contact,
         np.ascontiguousarray(use, dtype=np.bool_), np.ascontiguousarray(path_weights, dtype=np.float64),
         np.ascontiguousarray(outline_weights, dtype=np.float64), np.ascontiguousarray(lengths, dtype=np.float64),
         float(edge_margin), float(motion_time_margin), float(rate_max), int(block),
@@ -163,9 +164,8 @@ def search_arguments(
 def no_search() -> tuple:
     """A ``search`` of :func:`capture_search`'s types for a policy without it (its first entry False)."""
     templates = (np.zeros(len(TIP)), np.zeros(len(PATH)), np.zeros(len(CONTACT)))
-    off = search_arguments(False, False, False, templates, np.zeros(3, bool), np.zeros((3, 3)), np.zeros((3, 3)),
-                           np.zeros(2), 0.0, 0.0, 1.0, 1)  # fmt: skip
-    return (False, *off[1:])
+    return search_arguments(False, False, False, False, templates, np.zeros(3, bool), np.zeros((3, 3)),
+                            np.zeros((3, 3)), np.zeros(2), 0.0, 0.0, 1.0, 1)  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
@@ -206,13 +206,13 @@ def capture_search(
     rest = (reach_in_time, collision_aware, has_prefer, prefer_1, prefer_2, j0, j1, motion_time_margin, rate_max,
             tie_band, unsure_gap, block)  # fmt: skip
     checks = (use, tip, path, path_weights, contact, outline_weights, lengths, False, edge_margin)
-    first = branch_choice(_line(line_numbers, attitude, p_x, p_y, v_x, v_y, elbow < 0), checks, *rest)
+    first = branch_choice(chord_line(line_numbers, attitude, p_x, p_y, v_x, v_y, elbow < 0), checks, *rest)
     if first[0] == HANDED_BACK or first[0] == EVADE:
         return handed_back
     if both_elbows and not first[1] and not terminal:
         # The other branch, its travel timed along the in-limit joint path: taken if it is ready.
         checks = (use, tip, path, path_weights, contact, outline_weights, lengths, True, edge_margin)
-        other = branch_choice(_line(line_numbers, attitude, p_x, p_y, v_x, v_y, not elbow < 0), checks, *rest)
+        other = branch_choice(chord_line(line_numbers, attitude, p_x, p_y, v_x, v_y, not elbow < 0), checks, *rest)
         if other[0] == HANDED_BACK:
             return handed_back
         if other[1]:
@@ -221,8 +221,11 @@ def capture_search(
 
 
 @njit(cache=True, error_model="numpy")
-def _line(line_numbers: tuple, attitude: float, p_x: float, p_y: float, v_x: float, v_y: float, down: bool) -> tuple:
-    """``chord.line_arguments`` of the elbow-down (``down``) or elbow-up branch (``chord.line_parts``' rules)."""
+def chord_line(
+    line_numbers: tuple, attitude: float, p_x: float, p_y: float, v_x: float, v_y: float, down: bool
+) -> tuple:
+    """``chord.line_arguments`` of the elbow-down (``down``) or elbow-up branch (``chord.line_parts``' rules),
+    for the compiled decisions; ``line_numbers`` as :func:`capture_search` takes them."""
     b0, l1, l2, t1_min, t1_max, t2_min, t2_max, n, shrink = line_numbers[:9]
     return (b0, l1, l2, attitude, p_x, p_y, v_x, v_y, down, t1_min, t1_max, t2_min, t2_max, down or t2_min > 0.0,
             (not down) or t2_max < 0.0, n, shrink)  # fmt: skip

@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from . import clearance, kernels
-from .compiled_choice import CHOSEN, HANDED_BACK, capture_search
+from .compiled_choice import CHOSEN, HANDED_BACK, capture_search, chord_line
 from .decision_kernels import (
     _py_max,
     best_on_chord,
@@ -165,14 +165,15 @@ def decide(
             found = False
             time_to_point = 0.0
             adopted[0] = 0.0
+            # the chord's fixed numbers (compiled_choice.chord_line): b̂0, L̂1, L̂2, joint limits, N, shrink, ties
+            line_numbers = (b0, constants[10], constants[11], numbers[12], numbers[13], numbers[14], numbers[15],
+                            int(numbers[16]), numbers[17], numbers[18], numbers[19])  # fmt: skip
             if kind == GIVEN_CHOICE and choice[0] == 0.0:
                 status = HANDED_BACK
                 if search[0]:  # cpc's capture_target, compiled
                     prefer_1, prefer_2 = plan_config[0], plan_config[1]
                     if tie and prefer_1 != prefer_1:  # no previous Θ_bst: ties go toward the current Θ
                         prefer_1, prefer_2 = values[2], values[3]
-                    line_numbers = (b0, constants[10], constants[11], numbers[12], numbers[13], numbers[14],
-                                    numbers[15], int(numbers[16]), numbers[17], numbers[18], numbers[19])  # fmt: skip
                     status, elbow, c1, c2, point_x, point_y, dexterity, time_to_point, feasible = capture_search(
                         search, elbow_state, terminal, values, p_x, p_y, v_x, v_y, goal, line_numbers, tie, prefer_1,
                         prefer_2,
@@ -194,11 +195,7 @@ def decide(
                 prefer_1, prefer_2 = plan_config[0], plan_config[1]
                 if tie and prefer_1 != prefer_1:  # no previous Θ_bst: ties go toward the current Θ
                     prefer_1, prefer_2 = values[2], values[3]
-                down = not joint_2 >= 0
-                t2_min, t2_max = numbers[14], numbers[15]
-                line = (b0, constants[10], constants[11], goal, p_x, p_y, v_x, v_y, down, numbers[12], numbers[13],
-                        t2_min, t2_max, down or t2_min > 0.0, (not down) or t2_max < 0.0, int(numbers[16]),
-                        numbers[17])  # fmt: skip
+                line = chord_line(line_numbers, goal, p_x, p_y, v_x, v_y, not joint_2 >= 0)  # the arm's branch
                 i, feasible, c1, c2, point_x, point_y, dexterity, time_to_point = best_on_chord(
                     line, 0.0, tie, prefer_1, prefer_2, numbers[18], numbers[19]
                 )

@@ -108,9 +108,9 @@ class CPCPolicy(CapturePolicy):
         if self._any_check or self.reach_in_time:  # capture_target in the compiled decision (else no search)
             _, outline_weights, lengths = contact._outline_weights(self.model, knowledge.params)
             self._search = compiled_choice.search_arguments(
-                self.reach_in_time, self.collision_aware, self.both_elbows, self._check_templates, self._checks_on,
-                self._arm_weights, outline_weights, lengths, clearance_module.EDGE_MARGIN_M, MOTION_TIME_MARGIN,
-                self.rate_max, chord.ADMISSIBLE_BLOCK,
+                True, self.reach_in_time, self.collision_aware, self.both_elbows, self._check_templates,
+                self._checks_on, self._arm_weights, outline_weights, lengths, clearance_module.EDGE_MARGIN_M,
+                MOTION_TIME_MARGIN, self.rate_max, chord.ADMISSIBLE_BLOCK,
             )  # fmt: skip
 
     def reset(self) -> None:
